@@ -1,0 +1,193 @@
+"""Readers and writers behind one interface, chosen by extension or name.
+
+A :class:`Format` reads a path (or bytes, for stdin) into an
+:class:`~keybake.model.Animation` and writes one to a path.  Every write goes
+through :func:`atomic_output`: a temporary file in the destination folder,
+flushed and fsynced, then renamed over the destination, so a failed run leaves
+an existing output untouched and no partial file.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from typing import BinaryIO, Callable, Optional
+
+from ..errors import KeybakeError
+from ..model import Animation
+
+__all__ = ["Format", "register", "format_for", "load", "save", "atomic_output", "FORMATS"]
+
+
+@dataclass(frozen=True)
+class Format:
+    """One file format.
+
+    read(path, **options) -> Animation
+    write(animation, tmp_path, *, final_path, **options) -> None
+        ``tmp_path`` has the same extension as ``final_path``.
+    loads(data: bytes, label: str, **options) -> Animation, optional
+    dumps(animation, **options) -> bytes, optional
+    """
+
+    name: str
+    extensions: tuple
+    read: Callable
+    write: Callable
+    loads: Optional[Callable] = None
+    dumps: Optional[Callable] = None
+    stdio_extension: str = ""
+
+
+FORMATS: dict[str, Format] = {}
+
+
+def register(fmt: Format) -> Format:
+    FORMATS[fmt.name] = fmt
+    return fmt
+
+
+def _ensure_registered() -> None:
+    if not FORMATS:
+        from . import json_format  # noqa: F401
+        try:
+            from . import usd_format  # noqa: F401
+        except ImportError:  # pragma: no cover - usd-core is a hard dependency
+            pass
+
+
+def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
+    """The :class:`Format` for ``path`` (by extension) or the named ``format``."""
+    _ensure_registered()
+    if format:
+        key = format.lower().lstrip(".")
+        for fmt in FORMATS.values():
+            if key == fmt.name or "." + key in fmt.extensions:
+                return fmt
+        raise KeybakeError(f"unknown {role} format {format!r}; expected one of {sorted(FORMATS)}")
+    if path in (None, "-"):
+        return FORMATS["json"]
+    ext = os.path.splitext(str(path))[1].lower()
+    for fmt in FORMATS.values():
+        if ext in fmt.extensions:
+            return fmt
+    known = sorted(e for f in FORMATS.values() for e in f.extensions)
+    raise KeybakeError(
+        f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or --{role}-format)",
+        file=str(path),
+    )
+
+
+def _label(path_or_file) -> str:
+    if isinstance(path_or_file, (str, os.PathLike)):
+        return str(path_or_file)
+    return getattr(path_or_file, "name", "-") if not isinstance(getattr(path_or_file, "name", None), int) else "-"
+
+
+def load(path_or_file, format: str | None = None, **options) -> Animation:
+    """Read an animation.
+
+    Parameters
+    ----------
+    path_or_file : str, os.PathLike or binary file object
+        ``"-"`` reads standard input.
+    format : str, optional
+        ``"json"`` or ``"usd"``; default: by extension (stdin: JSON).
+    **options
+        Reader options (USD: ``select``, a list of prim-path globs).
+    """
+    label = _label(path_or_file)
+    if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
+        path = str(path_or_file)
+        fmt = format_for(path, format)
+        if not os.path.exists(path):
+            raise KeybakeError("no such file", file=path)
+        if os.path.isdir(path):
+            raise KeybakeError("is a directory, expected a file", file=path)
+        if not os.access(path, os.R_OK):
+            raise KeybakeError("permission denied: the file is not readable", file=path)
+        return fmt.read(path, **options)
+    stream = sys.stdin.buffer if str(path_or_file) == "-" else path_or_file
+    data = stream.read()
+    if isinstance(data, str):
+        data = data.encode()
+    fmt = format_for(None if label == "-" else label, format)
+    if fmt.loads is not None:
+        return fmt.loads(data, label, **options)
+    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
+        path = os.path.join(tmp, "stdin" + fmt.stdio_extension)
+        with open(path, "wb") as f:
+            f.write(data)
+        return fmt.read(path, label=label, **options)
+
+
+def save(animation: Animation, path_or_file, format: str | None = None, **options) -> None:
+    """Write an animation atomically.
+
+    Parameters
+    ----------
+    animation : Animation
+    path_or_file : str, os.PathLike or binary file object
+        ``"-"`` writes standard output.
+    format : str, optional
+        ``"json"`` or ``"usd"``; default: by extension (stdout: JSON).
+    **options
+        Writer options (USD: ``usd_layout``, ``usd_ops``, ``precision``).
+    """
+    if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
+        final = str(path_or_file)
+        fmt = format_for(final, format, role="output")
+        with atomic_output(final) as tmp:
+            fmt.write(animation, tmp, final_path=final, **options)
+        return
+    fmt = format_for(None, format, role="output")
+    stream = sys.stdout.buffer if str(path_or_file) == "-" else path_or_file
+    if fmt.dumps is not None:
+        data = fmt.dumps(animation, **options)
+    else:
+        with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
+            path = os.path.join(tmp, "stdout" + fmt.stdio_extension)
+            fmt.write(animation, path, final_path=path, **options)
+            with open(path, "rb") as f:
+                data = f.read()
+    stream.write(data)
+    stream.flush()
+
+
+@contextlib.contextmanager
+def atomic_output(final_path: str):
+    """Yield a temporary path beside ``final_path``; rename it over on success.
+
+    The temporary name keeps the extension (USD picks its file format by
+    extension).  On any exception, KeyboardInterrupt included, the temporary
+    file is removed and ``final_path`` is left as it was.
+    """
+    folder = os.path.dirname(os.path.abspath(final_path))
+    if not os.path.isdir(folder):
+        raise KeybakeError("output folder does not exist", file=final_path)
+    if not os.access(folder, os.W_OK):
+        raise KeybakeError("permission denied: the output folder is not writable", file=final_path)
+    if os.path.isdir(final_path):
+        raise KeybakeError("is a directory, expected a file path", file=final_path)
+    base, ext = os.path.splitext(os.path.basename(final_path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        if os.path.exists(final_path):
+            with contextlib.suppress(OSError):
+                os.chmod(tmp, os.stat(final_path).st_mode & 0o7777)
+        else:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, final_path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise

@@ -1,0 +1,185 @@
+"""Immutable data model: :class:`Track` and :class:`Animation`.
+
+Conventions
+-----------
+* Times are USD time codes (``timeCodesPerSecond`` per second).
+* ``rotation`` is a unit quaternion, w first: shape (n, 4).
+* The local transform of a key is T · R · S for column vectors
+  (scale first, then rotate, then translate).
+* Arrays are read-only numpy arrays; functions return new objects
+  (``dataclasses.replace`` or :meth:`Track.with_keys`).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import KeybakeError
+
+__all__ = ["Track", "Animation", "EULER_ORDERS"]
+
+#: USD rotate-op orders. rotateXYZ rotates about X first: R = Rz·Ry·Rx.
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def _frozen(a, shape_tail: tuple[int, ...], n: int, name: str, label: str) -> np.ndarray:
+    arr = np.array(a, dtype=np.float64)  # always a private copy
+    if arr.ndim == len(shape_tail):
+        arr = arr[None]
+    if arr.shape[1:] != shape_tail:
+        raise KeybakeError(
+            f"{label}: expected shape (n, {', '.join(map(str, shape_tail))}), got {arr.shape}",
+            where=name,
+        )
+    if arr.shape[0] == 1 and n != 1:
+        arr = np.repeat(arr, n, axis=0)
+    if arr.shape[0] != n:
+        raise KeybakeError(f"{label}: expected {n} rows (one per key time), got {arr.shape[0]}", where=name)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """Keyed local transforms of one prim or joint.
+
+    Parameters
+    ----------
+    name : str
+        Identity: the prim path (USD), or the SkelAnimation's path for joints.
+    times : array_like, shape (n,)
+        Strictly increasing key times in time codes.
+    translation : array_like, shape (n, 3) or (3,)
+    rotation : array_like, shape (n, 4) or (4,)
+        Unit quaternions, w first.
+    scale : array_like, shape (n, 3) or (3,)
+    joint : str, optional
+        Joint path inside a UsdSkelAnimation.
+    parent : str, optional
+        Name of the parent track.
+    euler : array_like, shape (n, 3), optional
+        Authored Euler angles in degrees, listed x, y, z whatever the order,
+        when the rotation came from one rotate op / an ``euler`` channel.
+        They keep multi-turn spins that quaternions cannot.
+    euler_order : str, optional
+        One of :data:`EULER_ORDERS` (or ``"X"``, ``"Y"``, ``"Z"`` for a
+        single-axis op, whose other two angles are zero).
+    source : str
+        How the rotation was given ("quaternion", "euler", "axisAngle",
+        "matrix", or a USD op description); informational.
+
+    Single-row channels are broadcast to n rows.
+    """
+
+    name: str
+    times: np.ndarray
+    translation: np.ndarray = None
+    rotation: np.ndarray = None
+    scale: np.ndarray = None
+    joint: str | None = None
+    parent: str | None = None
+    euler: np.ndarray | None = None
+    euler_order: str | None = None
+    source: str = "quaternion"
+
+    def __post_init__(self):
+        times = np.array(self.times, dtype=np.float64).reshape(-1)
+        label = self.label
+        if times.size == 0:
+            raise KeybakeError("times: expected at least one key time, got none", where=label)
+        if not np.all(np.isfinite(times)):
+            raise KeybakeError("times: expected finite numbers, got NaN or Inf", where=label)
+        bad = np.flatnonzero(np.diff(times) <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise KeybakeError(
+                f"times[{i + 1}]: expected strictly increasing times, got {times[i + 1]:g} after {times[i]:g}",
+                where=label,
+            )
+        times.setflags(write=False)
+        n = times.size
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_("times", times)
+        set_("translation", _frozen(np.zeros(3) if self.translation is None else self.translation, (3,), n, label, "translation"))
+        set_("rotation", _frozen(np.array([1.0, 0, 0, 0]) if self.rotation is None else self.rotation, (4,), n, label, "rotation"))
+        set_("scale", _frozen(np.ones(3) if self.scale is None else self.scale, (3,), n, label, "scale"))
+        if self.euler is not None:
+            if self.euler_order is None:
+                raise KeybakeError("euler angles given without an order", where=label)
+            set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
+
+    @property
+    def label(self) -> str:
+        """Human-readable identity: ``name`` or ``name[joint]``."""
+        return f"{self.name}[{self.joint}]" if self.joint else self.name
+
+    @property
+    def key_count(self) -> int:
+        return int(self.times.size)
+
+    def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
+        """A copy carrying new keys (identity, parent and order kept)."""
+        return dataclasses.replace(
+            self, times=times, translation=translation, rotation=rotation, scale=scale,
+            euler=euler, euler_order=self.euler_order if euler is not None else None,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Animation:
+    """Timing metadata plus a tuple of tracks.
+
+    Parameters
+    ----------
+    tracks : sequence of Track
+        Names (with joints) must be unique.
+    time_codes_per_second : float
+    frames_per_second : float
+    start_time_code, end_time_code : float, optional
+    metadata : mapping
+        Extra stage metadata carried to the output (``upAxis``,
+        ``metersPerUnit``); keys are USD metadata names.
+    source_path : str, optional
+        The file this came from (a USD overlay sublayers it).
+    """
+
+    tracks: tuple = ()
+    time_codes_per_second: float = 24.0
+    frames_per_second: float = 24.0
+    start_time_code: float | None = None
+    end_time_code: float | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    source_path: str | None = None
+
+    def __post_init__(self):
+        tracks = tuple(self.tracks)
+        object.__setattr__(self, "tracks", tracks)
+        object.__setattr__(self, "metadata", dict(self.metadata))
+        for attr in ("time_codes_per_second", "frames_per_second"):
+            value = getattr(self, attr)
+            if not (np.isfinite(value) and value > 0):
+                raise KeybakeError(f"{attr}: expected a positive number, got {value!r}")
+        seen = set()
+        for t in tracks:
+            if t.label in seen:
+                raise KeybakeError(f"duplicate track {t.label!r}: expected unique track names", where=t.label)
+            seen.add(t.label)
+
+    def replace(self, **changes) -> "Animation":
+        return dataclasses.replace(self, **changes)
+
+    def track(self, label: str) -> Track:
+        """The track whose label (``name`` or ``name[joint]``) is given."""
+        for t in self.tracks:
+            if t.label == label:
+                return t
+        raise KeybakeError(f"no track {label!r}; expected one of {[t.label for t in self.tracks]}")
+
+    def key_time_range(self) -> tuple[float, float]:
+        """Earliest and latest key over all tracks."""
+        if not self.tracks:
+            return 0.0, 0.0
+        return (min(float(t.times[0]) for t in self.tracks), max(float(t.times[-1]) for t in self.tracks))
