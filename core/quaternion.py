@@ -1,0 +1,291 @@
+"""Vectorised unit-quaternion maths.
+
+Conventions
+-----------
+Quaternions are stored **w first**: ``q = (w, x, y, z)``, arrays of shape
+(..., 4).  ``q`` and ``-q`` are the same rotation.  Rotation matrices act on
+**column vectors** (``v' = R @ v``).  ``quat_multiply(p, q)`` is the Hamilton
+product ``p q``: rotate by ``q`` first, then by ``p``.  Angles are radians
+unless a name says degrees.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import KeybakeError
+
+__all__ = [
+    "check_quat", "quat_multiply", "quat_conjugate", "quat_normalize", "quat_make_continuous",
+    "quat_rotate", "matrix_from_quat", "quat_from_matrix", "quat_from_axis_angle",
+    "axis_angle_from_quat", "quat_angle", "quat_slerp", "quat_nlerp", "quat_power",
+    "IDENTITY_QUAT",
+]
+
+IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+
+#: Below this arc (radians on S^3) slerp's sin(uθ)/sin(θ) is replaced by u.
+SLERP_EPS = 1e-12
+
+
+def check_quat(q, *, name: str = "q") -> np.ndarray:
+    """Validate ``q`` as shape (..., 4) finite floats; return it as float64."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 0 or q.shape[-1] != 4:
+        raise KeybakeError(f"{name}: expected shape (..., 4), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise KeybakeError(f"{name}: expected finite numbers, got NaN or Inf")
+    return q
+
+
+def quat_multiply(p, q) -> np.ndarray:
+    """Hamilton product ``p q``.
+
+    Parameters
+    ----------
+    p, q : array_like, shape (..., 4)
+        w-first quaternions; broadcast against each other.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q) -> np.ndarray:
+    """``(w, -x, -y, -z)``; the inverse of a unit quaternion. Shape (..., 4)."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_normalize(q) -> np.ndarray:
+    """Scale ``q`` (shape (..., 4)) to unit norm.
+
+    Raises
+    ------
+    KeybakeError
+        If a quaternion has zero (or non-finite) length.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all((norm > 0) & np.isfinite(norm)):
+        raise KeybakeError("expected a non-zero quaternion, got one of zero length")
+    return q / norm
+
+
+def quat_make_continuous(q) -> np.ndarray:
+    """Flip signs along axis 0 so consecutive quaternions have ``q[i]·q[i+1] >= 0``.
+
+    Parameters
+    ----------
+    q : array_like, shape (n, ..., 4)
+        A sequence (axis 0) of quaternions; other leading axes are independent.
+
+    Returns
+    -------
+    ndarray, shape (n, ..., 4)
+        The same rotations, sign-continuous; ``q[0]`` is unchanged.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape[0] < 2:
+        return q.copy()
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    out = q.copy()
+    out[1:] *= flips[..., None]
+    return out
+
+
+def quat_rotate(q, v) -> np.ndarray:
+    """Rotate vectors ``v`` (shape (..., 3)) by unit quaternions ``q`` (..., 4)."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def matrix_from_quat(q) -> np.ndarray:
+    """Rotation matrices (column-vector convention) of unit quaternions.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        w first; normalised here, so any non-zero quaternion works.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    q = quat_normalize(q)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.stack(
+        [
+            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+        ],
+        axis=-1,
+    )
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_from_matrix(m) -> np.ndarray:
+    """Unit quaternions (w first, w >= 0) of rotation matrices.
+
+    Uses the largest of the four diagonal combinations (Shepperd's method), so
+    it is accurate for every trace, half turns included.
+
+    Parameters
+    ----------
+    m : array_like, shape (..., 3, 3)
+        Rotation matrices, column-vector convention.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    m = np.asarray(m, dtype=np.float64)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    # 4*w^2, 4*x^2, 4*y^2, 4*z^2 (up to the matrix's orthogonality)
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    best = np.argmax(cand, axis=-1)
+    s = np.sqrt(np.maximum(np.take_along_axis(cand, best[..., None], -1)[..., 0], 1e-300)) * 2.0  # 4*|component|
+    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    s01, s02, s12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    q = np.stack(
+        [
+            np.stack([s / 4, d21 / s, d02 / s, d10 / s], -1),
+            np.stack([d21 / s, s / 4, s01 / s, s02 / s], -1),
+            np.stack([d02 / s, s01 / s, s / 4, s12 / s], -1),
+            np.stack([d10 / s, s02 / s, s12 / s, s / 4], -1),
+        ],
+        -2,
+    )
+    q = np.take_along_axis(q, best[..., None, None], -2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quat_from_axis_angle(axis, angle) -> np.ndarray:
+    """Quaternions rotating by ``angle`` (radians) about ``axis``.
+
+    Parameters
+    ----------
+    axis : array_like, shape (..., 3)
+        Non-zero axes; normalised here.
+    angle : array_like, shape (...)
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    axis = np.asarray(axis, dtype=np.float64)
+    angle = np.asarray(angle, dtype=np.float64)
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    if not np.all(norm > 0):
+        raise KeybakeError("axis: expected a non-zero axis, got a zero vector")
+    half = 0.5 * angle[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis / norm], axis=-1)
+
+
+def axis_angle_from_quat(q):
+    """Axis (shape (..., 3), unit) and angle (shape (...), radians in [0, π]).
+
+    The shorter of ``q`` / ``-q`` is used.  The identity gives axis (1, 0, 0).
+    """
+    q = quat_normalize(q)
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    safe = np.where(s > 0, s, 1.0)[..., None]
+    axis = np.where((s > 0)[..., None], v / safe, np.array([1.0, 0.0, 0.0]))
+    return axis, angle
+
+
+def quat_angle(p, q) -> np.ndarray:
+    """Rotation angle (radians, [0, π]) taking ``p`` to ``q``; shapes (..., 4).
+
+    Computed as ``4·atan2(|p − q|, |p + q|)`` on the nearer sign, which is
+    accurate for tiny and for near-half-turn differences alike.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    q = np.where(np.sum(p * q, axis=-1, keepdims=True) < 0, -q, q)
+    return 4.0 * np.arctan2(np.linalg.norm(p - q, axis=-1), np.linalg.norm(p + q, axis=-1))
+
+
+def _arc(q0, q1):
+    """Angle on S^3 between unit quaternions (not the rotation angle)."""
+    return 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=-1), np.linalg.norm(q1 + q0, axis=-1))
+
+
+def quat_slerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
+    """Spherical linear interpolation, constant angular speed.
+
+    Parameters
+    ----------
+    q0, q1 : array_like, shape (..., 4)
+        Unit quaternions, w first.
+    u : array_like, shape (...)
+        Parameter; 0 gives ``q0``, 1 gives ``q1`` (or ``-q1`` on the short way).
+    shortest_path : bool, keyword-only
+        Negate ``q1`` where ``q0·q1 < 0`` so the arc is the short one.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Unit quaternions.  Tiny arcs fall back to nlerp; keys a half turn apart
+        (``q0·q1 = 0``) give a valid constant-speed half turn.
+    """
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)[..., None]
+    if shortest_path:
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
+    theta = _arc(q0, q1)[..., None]
+    sin_theta = np.sin(theta)
+    small = theta < SLERP_EPS
+    safe = np.where(small, 1.0, sin_theta)
+    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
+    w1 = np.where(small, u, np.sin(u * theta) / safe)
+    out = w0 * q0 + w1 * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def quat_nlerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
+    """Normalised linear interpolation (same arguments as :func:`quat_slerp`).
+
+    Exactly opposite inputs (a half turn with ``q0 = -q1`` is impossible after
+    the sign flip; ``q0·q1 = 0`` is fine) never meet at the origin.
+    """
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)[..., None]
+    if shortest_path:
+        q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
+    out = (1.0 - u) * q0 + u * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def quat_power(q, u) -> np.ndarray:
+    """``q**u`` for unit quaternions (shape (..., 4)) on the short arc: slerp from identity."""
+    q = np.asarray(q, dtype=np.float64)
+    return quat_slerp(np.broadcast_to(IDENTITY_QUAT, q.shape), q, u)
