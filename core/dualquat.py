@@ -23,13 +23,14 @@ import numpy as np
 
 from .errors import KeybakeError
 from .quaternion import (
-    quat_conjugate, quat_multiply, quat_rotate, quat_slerp, matrix_from_quat, IDENTITY_QUAT,
+    quat_conjugate, quat_multiply, quat_rotate, quat_slerp, matrix_from_quat,
 )
 
 __all__ = [
     "dq_from_quat_translation", "quat_translation_from_dq", "matrix_from_dq", "dq_multiply",
     "dq_conjugate_quat", "dq_conjugate_dual", "dq_conjugate_both", "dq_normalize",
     "dq_transform_point", "screw_from_dq", "dq_sclerp", "dq_dlb", "screw_translation",
+    "sclerp_quat_translation",
 ]
 
 #: Below this rotation angle (radians) the screw is a pure translation.
@@ -251,6 +252,3 @@ def dq_dlb(dqs, weights) -> np.ndarray:
     blend = np.sum((w * sign)[..., None] * dqs, axis=0)
     return dq_normalize(blend)
 
-
-__all__.append("sclerp_quat_translation")
-_ = IDENTITY_QUAT

@@ -116,10 +116,3 @@ def _mirror_axis(a) -> int:
         cost.append(float(np.sum(quat_angle(q, np.array([1.0, 0, 0, 0])))))
     return int(np.argmin(cost))
 
-
-def rotation_matrix_check(r) -> bool:  # pragma: no cover - debugging aid
-    r = np.asarray(r)
-    return bool(np.allclose(r @ np.swapaxes(r, -1, -2), np.eye(3)) and np.allclose(np.linalg.det(r), 1))
-
-
-__all__.append("matrix_from_quat")

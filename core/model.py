@@ -17,28 +17,43 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import KeybakeError
+from .errors import KeybakeError, warn
 
 __all__ = ["Track", "Animation", "EULER_ORDERS"]
 
 #: USD rotate-op orders. rotateXYZ rotates about X first: R = Rz·Ry·Rx.
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+#: Quaternion lengths further than this from 1 are normalised with a warning.
+UNIT_TOL = 1e-6
+
+
+def _channel_error(what: str, label: str, channel: str, key: int | None = None) -> KeybakeError:
+    err = KeybakeError(f"{channel}{'' if key is None else f'[{key}]'}: {what}", where=label)
+    err.pointer = channel if key is None else f"{channel}/{key}"  # for readers with JSON pointers
+    return err
+
+
+def _first(mask) -> int:
+    return int(np.flatnonzero(mask)[0])
 
 
 def _frozen(a, shape_tail: tuple[int, ...], n: int, name: str, label: str) -> np.ndarray:
-    arr = np.array(a, dtype=np.float64)  # always a private copy
+    # read-only float64 input can be shared safely; anything else is copied
+    shared = isinstance(a, np.ndarray) and a.dtype == np.float64 and not a.flags.writeable
+    arr = a if shared else np.array(a, dtype=np.float64)
     if arr.ndim == len(shape_tail):
         arr = arr[None]
-    if arr.shape[1:] != shape_tail:
-        raise KeybakeError(
-            f"{label}: expected shape (n, {', '.join(map(str, shape_tail))}), got {arr.shape}",
-            where=name,
-        )
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
+        raise _channel_error(f"expected rows of {shape_tail[0]} numbers, got shape {arr.shape}", name, label)
     if arr.shape[0] == 1 and n != 1:
         arr = np.repeat(arr, n, axis=0)
     if arr.shape[0] != n:
-        raise KeybakeError(f"{label}: expected {n} rows (one per key time), got {arr.shape[0]}", where=name)
-    arr.setflags(write=False)
+        raise _channel_error(f"expected {n} rows (one per key time) or 1, got {arr.shape[0]}", name, label)
+    finite = np.isfinite(arr).all(axis=1)
+    if not finite.all():
+        raise _channel_error("expected finite numbers, got NaN or Inf", name, label, _first(~finite))
+    if arr.flags.writeable:
+        arr.setflags(write=False)
     return arr
 
 
@@ -89,16 +104,14 @@ class Track:
         times = np.array(self.times, dtype=np.float64).reshape(-1)
         label = self.label
         if times.size == 0:
-            raise KeybakeError("times: expected at least one key time, got none", where=label)
+            raise _channel_error("expected at least one key time, got none", label, "times")
         if not np.all(np.isfinite(times)):
-            raise KeybakeError("times: expected finite numbers, got NaN or Inf", where=label)
+            raise _channel_error("expected finite numbers, got NaN or Inf", label, "times", _first(~np.isfinite(times)))
         bad = np.flatnonzero(np.diff(times) <= 0)
         if bad.size:
             i = int(bad[0])
-            raise KeybakeError(
-                f"times[{i + 1}]: expected strictly increasing times, got {times[i + 1]:g} after {times[i]:g}",
-                where=label,
-            )
+            raise _channel_error(
+                f"expected strictly increasing times, got {times[i + 1]:g} after {times[i]:g}", label, "times", i + 1)
         times.setflags(write=False)
         n = times.size
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -106,10 +119,27 @@ class Track:
         set_("translation", _frozen(np.zeros(3) if self.translation is None else self.translation, (3,), n, label, "translation"))
         set_("rotation", _frozen(np.array([1.0, 0, 0, 0]) if self.rotation is None else self.rotation, (4,), n, label, "rotation"))
         set_("scale", _frozen(np.ones(3) if self.scale is None else self.scale, (3,), n, label, "scale"))
+        self._check_rotation_and_scale()
         if self.euler is not None:
             if self.euler_order is None:
                 raise KeybakeError("euler angles given without an order", where=label)
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
+
+    def _check_rotation_and_scale(self) -> None:
+        norm = np.linalg.norm(self.rotation, axis=1)
+        if np.any(norm < 1e-12):
+            raise _channel_error("expected a non-zero quaternion, got length 0", self.label, "rotation", _first(norm < 1e-12))
+        off = np.abs(norm - 1.0) > UNIT_TOL
+        if np.any(off):
+            i = _first(off)
+            warn(f"rotation[{i}]: non-unit quaternion (length {norm[i]:.9g}) normalised"
+                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label)
+            rot = self.rotation / norm[:, None]
+            rot.setflags(write=False)
+            object.__setattr__(self, "rotation", rot)
+        zero = np.any(self.scale == 0, axis=1)
+        if np.any(zero):
+            raise _channel_error(f"expected a non-zero scale, got {self.scale[_first(zero)].tolist()}", self.label, "scale", _first(zero))
 
     @property
     def label(self) -> str:

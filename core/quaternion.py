@@ -85,26 +85,31 @@ def quat_normalize(q) -> np.ndarray:
     return q / norm
 
 
-def quat_make_continuous(q) -> np.ndarray:
-    """Flip signs along axis 0 so consecutive quaternions have ``q[i]·q[i+1] >= 0``.
+def quat_make_continuous(q, *, axis: int = 0, inplace: bool = False) -> np.ndarray:
+    """Flip signs along ``axis`` so consecutive quaternions have ``q[i]·q[i+1] >= 0``.
 
     Parameters
     ----------
-    q : array_like, shape (n, ..., 4)
-        A sequence (axis 0) of quaternions; other leading axes are independent.
+    q : array_like, shape (..., n, ..., 4)
+        Sequences of quaternions along ``axis``; other axes are independent.
+    axis : int, keyword-only
+        The sequence axis (not the last one).
+    inplace : bool, keyword-only
+        Flip ``q`` itself (a float64 ndarray) instead of a copy.
 
     Returns
     -------
-    ndarray, shape (n, ..., 4)
-        The same rotations, sign-continuous; ``q[0]`` is unchanged.
+    ndarray, same shape
+        The same rotations, sign-continuous; the first of each sequence is
+        unchanged.
     """
-    q = np.asarray(q, dtype=np.float64)
-    if q.shape[0] < 2:
-        return q.copy()
-    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    out = q if inplace else np.array(q, dtype=np.float64)
+    seq = np.moveaxis(out, axis, 0)
+    if seq.shape[0] < 2:
+        return out
+    dots = np.einsum("...i,...i->...", seq[1:], seq[:-1])
     flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
-    out = q.copy()
-    out[1:] *= flips[..., None]
+    seq[1:] *= flips[..., None]
     return out
 
 

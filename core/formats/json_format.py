@@ -1,0 +1,279 @@
+"""keybake JSON, format version 1 (SPEC §3).
+
+Reading validates the document's structure against the shipped JSON Schema
+(``keybake/schema/keybake.schema.json``) and reports the first problem with a
+JSON pointer.  Numeric channels are converted with numpy in one go; only a
+channel that fails that conversion is walked by the schema validator, so a
+large valid file never pays for per-number validation.
+
+Writing is deterministic (same animation, same bytes) and diff-friendly: one
+sample per line, shortest round-trip float text, sign-continuous quaternions.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import os
+from importlib import resources
+
+import numpy as np
+import orjson
+
+from ..errors import KeybakeError, warn
+from ..euler import quat_from_euler
+from ..matrix import trs_from_matrix
+from ..model import Animation, Track
+from ..quaternion import quat_from_axis_angle, quat_make_continuous
+from . import Format, register
+
+__all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema"]
+
+ROTATION_FORMS = ("rotation", "euler", "axisAngle", "matrix")
+CHANNEL_WIDTH = {"translation": 3, "rotation": 4, "scale": 3, "axisAngle": 4}
+
+
+@functools.lru_cache(maxsize=1)
+def schema() -> dict:
+    """The JSON Schema of format version 1, as shipped in the package."""
+    return json.loads(resources.files("keybake").joinpath("schema/keybake.schema.json").read_text())
+
+
+@functools.lru_cache(maxsize=1)
+def _validator():
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(schema())
+
+
+def _pointer(parts) -> str:
+    return "/" + "/".join(str(p).replace("~", "~0").replace("/", "~1") for p in parts) if parts else "/"
+
+
+def _describe(error) -> str:
+    """Rewrite a jsonschema error as 'expected …, got …'."""
+    got = json.dumps(error.instance)[:60]
+    v = error.validator
+    if v == "type":
+        return f"expected {error.validator_value}, got {got}"
+    if v == "const":
+        return f"expected {json.dumps(error.validator_value)}, got {got}"
+    if v == "enum":
+        return f"expected one of {', '.join(map(str, error.validator_value))}, got {got}"
+    if v == "required":
+        return error.message.replace("is a required property", "is required but missing")
+    if v == "additionalProperties":
+        return f"unexpected field(s): {error.message.split('(')[-1].rstrip(')')}"
+    if v in ("minItems", "maxItems"):
+        n = len(error.instance)
+        return f"expected {'at least' if v == 'minItems' else 'at most'} {error.validator_value} items, got {n}"
+    if v in ("exclusiveMinimum", "minLength"):
+        return f"expected a value above {error.validator_value}, got {got}" if v == "exclusiveMinimum" else f"expected a non-empty string, got {got}"
+    return f"{error.message}"
+
+
+def _schema_error(doc, base=(), schema_ref=None):
+    """The first schema violation of ``doc`` as a KeybakeError, or None."""
+    validator = _validator()
+    if schema_ref is not None:
+        validator = validator.evolve(schema={"$ref": schema_ref, "$defs": schema()["$defs"]})
+    error = next(iter(sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))), None)
+    if error is None:
+        return None
+    return KeybakeError(_describe(error), where=_pointer(list(base) + list(error.absolute_path)))
+
+
+def _skeleton(doc):
+    """``doc`` with long numeric arrays cut to two rows (structure only)."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("tracks"), list):
+        return doc
+    cut = dict(doc)
+    cut["tracks"] = [
+        {k: (v[:2] if isinstance(v, list) else v) for k, v in t.items()} if isinstance(t, dict) else t
+        for t in doc["tracks"]
+    ]
+    for t, full in zip(cut["tracks"], doc["tracks"]):
+        if isinstance(t, dict) and isinstance(full.get("euler"), dict) and isinstance(full["euler"].get("degrees"), list):
+            t["euler"] = dict(full["euler"], degrees=full["euler"]["degrees"][:2])
+    return cut
+
+
+def _numbers(value, pointer: str, ref: str, tail: tuple) -> np.ndarray:
+    """Convert a channel to float64 with shape (rows,) + tail, strictly."""
+    arr = None
+    try:
+        arr = np.array(value)
+    except (ValueError, TypeError):
+        pass
+    if arr is None or arr.dtype.kind not in "fiu" or arr.shape[1:] != tail or arr.ndim != 1 + len(tail):
+        base = [p for p in pointer.split("/") if p]
+        err = _schema_error(value, base, ref)
+        raise err or KeybakeError(f"expected rows of {tail} numbers, got {json.dumps(value)[:60]}", where=pointer)
+    arr = arr.astype(np.float64)
+    bad = ~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1)
+    if bad.any():
+        raise KeybakeError("expected finite numbers, got NaN or Inf", where=f"{pointer}/{int(np.flatnonzero(bad)[0])}")
+    return arr
+
+
+def _rotation(raw: dict, ptr: str, n: int, label: str):
+    """Rotation (and for matrices translation/scale) of one track."""
+    forms = [f for f in ROTATION_FORMS if f in raw]
+    if len(forms) > 1:
+        raise KeybakeError(f"expected at most one rotation form, got {' and '.join(forms)}", where=ptr)
+    extra = {}
+    if "euler" in raw:
+        degrees = _numbers(raw["euler"]["degrees"], f"{ptr}/euler/degrees", "#/$defs/rows3", (3,))
+        order = raw["euler"]["order"]
+        extra = dict(euler=degrees, euler_order=order, source=f"euler:{order}")
+        return quat_from_euler(degrees, order), extra
+    if "axisAngle" in raw:
+        aa = _numbers(raw["axisAngle"], f"{ptr}/axisAngle", "#/$defs/rows4", (4,))
+        zero = np.linalg.norm(aa[:, :3], axis=1) == 0
+        if zero.any():
+            raise KeybakeError("expected a non-zero axis, got (0, 0, 0)", where=f"{ptr}/axisAngle/{int(np.flatnonzero(zero)[0])}")
+        return quat_from_axis_angle(aa[:, :3], np.radians(aa[:, 3])), dict(source="axisAngle")
+    if "matrix" in raw:
+        for ch in ("translation", "scale"):
+            if ch in raw:
+                raise KeybakeError(f"expected matrix alone, got matrix and {ch}", where=ptr)
+        m = _numbers(raw["matrix"], f"{ptr}/matrix", "#/$defs/matrix4", (4, 4))
+        try:
+            t, q, s, sheared = trs_from_matrix(m)
+        except KeybakeError as e:
+            raise KeybakeError(e.what, where=f"{ptr}/matrix/{e.where.split()[-1]}") from None
+        if sheared.any():
+            i = int(np.flatnonzero(sheared)[0])
+            warn(f"shear dropped from {int(sheared.sum())} matrix key(s)", where=f"{ptr}/matrix/{i}")
+        return q, dict(translation=t, scale=s, source="matrix")
+    if "rotation" in raw:
+        return _numbers(raw["rotation"], f"{ptr}/rotation", "#/$defs/rows4", (4,)), {}
+    return None, {}
+
+
+def _track(raw: dict, i: int) -> Track:
+    ptr = f"/tracks/{i}"
+    times = _numbers(raw["times"], f"{ptr}/times", "#/$defs/track/properties/times", ())
+    rotation, extra = _rotation(raw, ptr, len(times), raw["name"])
+    channels = {ch: _numbers(raw[ch], f"{ptr}/{ch}", "#/$defs/rows3", (3,)) for ch in ("translation", "scale") if ch in raw}
+    channels.update({k: v for k, v in extra.items() if k in ("translation", "scale")})
+    try:
+        return Track(
+            name=raw["name"], joint=raw.get("joint"), parent=raw.get("parent"), times=times,
+            rotation=rotation, euler=extra.get("euler"), euler_order=extra.get("euler_order"),
+            source=extra.get("source", "quaternion"), **channels,
+        )
+    except KeybakeError as e:
+        sub = getattr(e, "pointer", None)
+        if sub and sub.startswith("rotation") and "euler" in raw:
+            sub = "euler/degrees" + sub[len("rotation"):]
+        e.where = f"{ptr}/{sub}" if sub else ptr
+        e.what = e.what.split(": ", 1)[-1] if sub else e.what
+        raise
+
+
+def animation_from_dict(doc, label: str = "-") -> Animation:
+    """Build an :class:`Animation` from a parsed keybake JSON document."""
+    try:
+        if not isinstance(doc, dict):
+            raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", where="/")
+        err = _schema_error(_skeleton(doc))
+        if err:
+            raise err
+        tracks = [_track(raw, i) for i, raw in enumerate(doc["tracks"])]
+        seen = {}
+        for i, t in enumerate(tracks):
+            if t.label in seen:
+                raise KeybakeError(f"duplicate track {t.label!r}, first at /tracks/{seen[t.label]}; expected unique names", where=f"/tracks/{i}/name")
+            seen[t.label] = i
+        meta = {k: doc[k] for k in ("upAxis", "metersPerUnit") if k in doc}
+        return Animation(
+            tracks=tracks,
+            time_codes_per_second=doc.get("timeCodesPerSecond", 24.0),
+            frames_per_second=doc.get("framesPerSecond", doc.get("timeCodesPerSecond", 24.0)),
+            start_time_code=doc.get("startTimeCode"), end_time_code=doc.get("endTimeCode"),
+            metadata=meta, source_path=None if label == "-" else os.path.abspath(label),
+        )
+    except KeybakeError as e:
+        raise e.with_context(file=label)
+
+
+def loads_json(data: bytes, label: str = "-", **_ignored) -> Animation:
+    """Parse keybake JSON bytes; ``label`` names the source in errors."""
+    try:
+        doc = orjson.loads(data)
+    except orjson.JSONDecodeError as e:
+        msg = str(e).split(":")[0]
+        raise KeybakeError(f"invalid JSON: {msg}", file=label, where=f"{e.lineno}:{e.colno}") from None
+    return animation_from_dict(doc, label)
+
+
+def read_json(path: str, *, label: str | None = None, **_ignored) -> Animation:
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise KeybakeError(f"cannot read: {e.strerror}", file=label or path) from None
+    anim = loads_json(data, label or path)
+    return anim
+
+
+# -- writing ----------------------------------------------------------------
+
+_INDENT = b"\n        "
+
+
+def _rows(a) -> bytes:
+    """``[[..],\\n [..]]`` one row per line, shortest round-trip floats."""
+    body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
+    return b"[" + _INDENT + body[1:-1].replace(b"],[", b"]," + _INDENT + b"[") + b"\n      ]"
+
+
+def _times(a) -> bytes:
+    body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
+    return b"[" + _INDENT + body[1:-1].replace(b",", b"," + _INDENT) + b"\n      ]"
+
+
+def _scalar(v) -> bytes:
+    return orjson.dumps(float(v) + 0.0 if isinstance(v, float) else v)
+
+
+def _track_bytes(track: Track) -> bytes:
+    fields = [b'"name": ' + orjson.dumps(track.name)]
+    if track.joint:
+        fields.append(b'"joint": ' + orjson.dumps(track.joint))
+    if track.parent:
+        fields.append(b'"parent": ' + orjson.dumps(track.parent))
+    fields += [
+        b'"times": ' + _times(track.times),
+        b'"translation": ' + _rows(track.translation),
+        b'"rotation": ' + _rows(quat_make_continuous(track.rotation)),
+        b'"scale": ' + _rows(track.scale),
+    ]
+    return b"    {\n      " + b",\n      ".join(fields) + b"\n    }"
+
+
+def dumps_json(animation: Animation, **_ignored) -> bytes:
+    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline)."""
+    head = {"format": "keybake", "version": 1,
+            "timeCodesPerSecond": animation.time_codes_per_second,
+            "framesPerSecond": animation.frames_per_second}
+    if animation.start_time_code is not None:
+        head["startTimeCode"] = animation.start_time_code
+    if animation.end_time_code is not None:
+        head["endTimeCode"] = animation.end_time_code
+    for k in ("upAxis", "metersPerUnit"):
+        if k in animation.metadata:
+            head[k] = animation.metadata[k]
+    lines = [b'  "' + k.encode() + b'": ' + _scalar(v) for k, v in head.items()]
+    tracks = b",\n".join(_track_bytes(t) for t in animation.tracks)
+    lines.append(b'  "tracks": [\n' + tracks + b"\n  ]" if animation.tracks else b'  "tracks": []')
+    return b"{\n" + b",\n".join(lines) + b"\n}\n"
+
+
+def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None, **_ignored) -> None:
+    with open(tmp_path, "wb") as f:
+        f.write(dumps_json(animation))
+
+
+register(Format(name="json", extensions=(".json",), read=read_json, write=write_json,
+                loads=loads_json, dumps=dumps_json, stdio_extension=".json"))

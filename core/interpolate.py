@@ -1,0 +1,211 @@
+"""Interpolation methods behind one interface (SPEC §6).
+
+Every method sees the **whole key arrays** of all tracks at once
+(:class:`Keys`, the tracks' keys concatenated) and a :class:`Query` naming,
+for every sample of every track, the bracketing keys ``i0``, ``i1``, the
+local parameter ``u`` in [0, 1] and the track's first/last key index (so
+methods that need neighbours, such as splines, can reach them without
+crossing into another track).  A method returns translation (m, 3), rotation
+(m, 4), scale (m, 3) and Euler angles (m, 3) or None.
+
+Register a new method with :func:`register_method`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .dualquat import screw_translation, dq_from_quat_translation, dq_normalize, quat_translation_from_dq
+from .euler import euler_from_quat, quat_from_euler
+from .quaternion import quat_conjugate, quat_multiply, quat_make_continuous, quat_rotate
+from .errors import KeybakeError
+
+__all__ = ["Keys", "Query", "METHODS", "register_method", "build_keys", "build_query"]
+
+#: Below this arc on S^3 (radians) slerp uses its linear limit.
+SLERP_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class Keys:
+    """All tracks' keys, concatenated along axis 0 (K keys in all).
+
+    times (K,), translation (K, 3), rotation (K, 4) sign-continuous within each
+    track, scale (K, 3), euler (K, 3) degrees (authored, or unwrapped from the
+    quaternions in XYZ order), order (K,) Euler order of each key, offsets
+    (tracks + 1,) where track j owns keys offsets[j]:offsets[j+1].
+    """
+
+    times: np.ndarray
+    translation: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+    euler: np.ndarray
+    order: np.ndarray
+    offsets: np.ndarray
+
+
+@dataclass(frozen=True)
+class Query:
+    """Where each of M samples falls: keys i0, i1 (global indices), u (M,)."""
+
+    i0: np.ndarray
+    i1: np.ndarray
+    u: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+
+    def take(self, sl: slice) -> "Query":
+        return Query(self.i0[sl], self.i1[sl], self.u[sl], self.first[sl], self.last[sl])
+
+
+def _track_euler(track):
+    if track.euler is not None:
+        return track.euler, track.euler_order
+    angles = euler_from_quat(track.rotation, "XYZ")
+    return np.unwrap(angles, period=360.0, axis=0), "XYZ"
+
+
+def build_keys(tracks) -> Keys:
+    """Concatenate the keys of ``tracks`` (sign-continuous rotations per track)."""
+    eulers = [_track_euler(t) for t in tracks]
+    counts = [t.key_count for t in tracks]
+    cat = lambda arrays, width: np.concatenate(arrays) if arrays else np.zeros((0, width))  # noqa: E731
+    return Keys(
+        times=cat([t.times for t in tracks], 0) if tracks else np.zeros(0),
+        translation=cat([t.translation for t in tracks], 3),
+        rotation=cat([quat_make_continuous(t.rotation) for t in tracks], 4),
+        scale=cat([t.scale for t in tracks], 3),
+        euler=cat([e for e, _ in eulers], 3),
+        order=np.repeat(np.array([o for _, o in eulers] or ["XYZ"], dtype=object), counts) if tracks else np.zeros(0, object),
+        offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.intp),
+    )
+
+
+def build_query(keys: Keys, local_times) -> Query:
+    """Bracket each track's (already extrapolated) sample times.
+
+    Parameters
+    ----------
+    keys : Keys
+    local_times : list of ndarray
+        One array of sample times per track, inside that track's key range.
+    """
+    i0s, i1s, us, firsts, lasts = [], [], [], [], []
+    for j, t in enumerate(local_times):
+        lo, hi = int(keys.offsets[j]), int(keys.offsets[j + 1])
+        kt = keys.times[lo:hi]
+        if hi - lo == 1:
+            i0 = np.zeros(t.shape, np.intp)
+            i1, u = i0, np.zeros(t.shape)
+        else:
+            i0 = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, hi - lo - 2)
+            i1 = i0 + 1
+            u = np.clip((t - kt[i0]) / (kt[i1] - kt[i0]), 0.0, 1.0)
+        i0s.append(i0 + lo)
+        i1s.append(i1 + lo)
+        us.append(u)
+        firsts.append(np.full(t.shape, lo, np.intp))
+        lasts.append(np.full(t.shape, hi - 1, np.intp))
+    cat = lambda a, dt: np.concatenate(a) if a else np.zeros(0, dt)  # noqa: E731
+    return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), cat(firsts, np.intp), cat(lasts, np.intp))
+
+
+def _lerp(a, i0, i1, u):
+    a0 = a[i0]
+    return a0 + u[:, None] * (a[i1] - a0)
+
+
+def _linear_ts(keys, q):
+    return _lerp(keys.translation, q.i0, q.i1, q.u), _lerp(keys.scale, q.i0, q.i1, q.u)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def slerp_rotation(keys: Keys, q: Query) -> np.ndarray:
+    """Slerp between bracketing keys (already on the short arc), shape (M, 4)."""
+    q0 = keys.rotation[q.i0]
+    q1 = keys.rotation[q.i1]
+    # arc per interval would need one more gather; computing it per sample is as cheap
+    theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
+    small = theta < SLERP_EPS
+    inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
+    w0 = np.where(small, 1.0 - q.u, np.sin((1.0 - q.u) * theta) * inv_sin)
+    w1 = np.where(small, q.u, np.sin(q.u * theta) * inv_sin)
+    return _unit(w0[:, None] * q0 + w1[:, None] * q1)
+
+
+def method_slerp(keys: Keys, q: Query):
+    t, s = _linear_ts(keys, q)
+    return t, slerp_rotation(keys, q), s, None
+
+
+def method_nlerp(keys: Keys, q: Query):
+    t, s = _linear_ts(keys, q)
+    return t, _unit(_lerp(keys.rotation, q.i0, q.i1, q.u)), s, None
+
+
+def method_screw(keys: Keys, q: Query):
+    """ScLERP σ0(σ0⁻¹σ1)^u: slerped rotation, translation along the screw."""
+    q0, q1 = keys.rotation[q.i0], keys.rotation[q.i1]
+    t0, t1 = keys.translation[q.i0], keys.translation[q.i1]
+    rel = quat_multiply(quat_conjugate(q0), q1)  # w >= 0: keys are sign-continuous
+    v = rel[:, 1:]
+    sin_half = np.linalg.norm(v, axis=1)
+    angle = 2.0 * np.arctan2(sin_half, rel[:, 0])
+    axis = np.where((sin_half > 0)[:, None], v / np.where(sin_half > 0, sin_half, 1.0)[:, None], np.array([1.0, 0.0, 0.0]))
+    local = quat_rotate(quat_conjugate(q0), t1 - t0)
+    t = t0 + quat_rotate(q0, screw_translation(axis, angle, local, q.u))
+    return t, slerp_rotation(keys, q), _lerp(keys.scale, q.i0, q.i1, q.u), None
+
+
+def method_dlb(keys: Keys, q: Query):
+    """Normalised linear blend of the keys' unit dual quaternions."""
+    dq = dq_from_quat_translation(keys.rotation, keys.translation)
+    rot, t = quat_translation_from_dq(dq_normalize(_lerp(dq, q.i0, q.i1, q.u)))
+    return t, rot, _lerp(keys.scale, q.i0, q.i1, q.u), None
+
+
+def method_euler(keys: Keys, q: Query):
+    """Linear in the Euler angles of each track's own order (keeps multi-turn spins)."""
+    t, s = _linear_ts(keys, q)
+    angles = _lerp(keys.euler, q.i0, q.i1, q.u)
+    rot = np.empty((len(q.u), 4))
+    orders = keys.order[q.i0]
+    for order in np.unique(orders) if len(orders) else ():
+        mask = orders == order
+        rot[mask] = quat_from_euler(angles[mask], order)
+    return t, rot, s, angles
+
+
+def method_step(keys: Keys, q: Query):
+    """The value of the key at or before the sample."""
+    i = np.where(q.u >= 1.0, q.i1, q.i0)
+    return keys.translation[i], keys.rotation[i], keys.scale[i], keys.euler[i]
+
+
+METHODS: dict[str, Callable] = {
+    "slerp": method_slerp,
+    "nlerp": method_nlerp,
+    "screw": method_screw,
+    "dlb": method_dlb,
+    "euler": method_euler,
+    "step": method_step,
+}
+
+
+def register_method(name: str, fn: Callable) -> None:
+    """Add an interpolation method ``fn(keys, query) -> (t, r, s, euler_or_None)``."""
+    METHODS[name] = fn
+
+
+def get_method(name: str) -> Callable:
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise KeybakeError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}") from None
+

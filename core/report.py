@@ -1,0 +1,69 @@
+"""``inspect``: what an animation holds and what looks wrong in it."""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import Animation, Track
+from .quaternion import quat_angle
+
+__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG"]
+
+#: A key-to-key step at or above this (degrees) is ambiguous for slerp.
+HALF_TURN_WARN_DEG = 179.9
+
+
+def inspect_track(track: Track) -> dict:
+    """Facts and warnings of one track, as a JSON-ready dict."""
+    q = track.rotation
+    steps = np.degrees(quat_angle(q[:-1], q[1:])) if track.key_count > 1 else np.zeros(0)
+    flips = int(np.sum(np.sum(q[:-1] * q[1:], axis=1) < 0))
+    warnings = []
+    if flips:
+        warnings.append(f"{flips} sign flip(s) between consecutive quaternion keys (made continuous before interpolating)")
+    if steps.size and steps.max() >= HALF_TURN_WARN_DEG:
+        i = int(np.argmax(steps))
+        warnings.append(f"step of {steps[i]:.3f} deg between keys {i} and {i + 1}: a half turn, its direction is ambiguous")
+    if track.euler is not None and track.key_count > 1:
+        jumps = np.abs(np.diff(track.euler, axis=0)).max(axis=1)
+        if jumps.max() >= 180.0:
+            i = int(np.argmax(jumps))
+            warnings.append(f"Euler step of {jumps[i]:.3f} deg between keys {i} and {i + 1}: only --method euler keeps the spin")
+    negative = np.any(track.scale < 0, axis=1)
+    if negative.any():
+        warnings.append(f"negative scale at {int(negative.sum())} key(s)")
+    return {
+        "name": track.name,
+        "joint": track.joint,
+        "parent": track.parent,
+        "keys": track.key_count,
+        "start": float(track.times[0]),
+        "end": float(track.times[-1]),
+        "source": track.source,
+        "eulerOrder": track.euler_order,
+        "maxAngularStepDeg": float(steps.max()) if steps.size else 0.0,
+        "warnings": warnings,
+    }
+
+
+def inspect_animation(animation: Animation, *, load_warnings=()) -> dict:
+    """Report of ``animation``: timing, metadata and one entry per track.
+
+    Parameters
+    ----------
+    animation : Animation
+    load_warnings : sequence of str
+        Warnings issued while reading (non-unit quaternions, shear), listed
+        under ``warnings`` at the top level.
+    """
+    first, last = animation.key_time_range()
+    return {
+        "timeCodesPerSecond": animation.time_codes_per_second,
+        "framesPerSecond": animation.frames_per_second,
+        "startTimeCode": animation.start_time_code,
+        "endTimeCode": animation.end_time_code,
+        "keyRange": [first, last],
+        "metadata": dict(animation.metadata),
+        "trackCount": len(animation.tracks),
+        "tracks": [inspect_track(t) for t in animation.tracks],
+        "warnings": list(load_warnings),
+    }

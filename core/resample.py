@@ -1,0 +1,133 @@
+"""``resample``: evaluate every track at new sample times (SPEC §5, §6)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import KeybakeError
+from .interpolate import build_keys, build_query, get_method
+from .model import Animation
+from .quaternion import quat_make_continuous
+from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
+
+__all__ = ["resample", "evaluate", "RESAMPLE_DEFAULTS", "CHUNK_SAMPLES"]
+
+RESAMPLE_DEFAULTS = dict(
+    fps=None, step=None, times=None, start=None, end=None, method="slerp",
+    keep_keys=False, extrapolate="hold", max_samples=MAX_SAMPLES,
+)
+
+#: Samples evaluated per block, bounding the temporaries of the maths.
+CHUNK_SAMPLES = 1 << 18
+
+
+def _step(animation: Animation, fps, step) -> float | None:
+    if fps is not None and step is not None:
+        raise KeybakeError("--fps and --step are exclusive; expected at most one of them")
+    if step is not None:
+        return float(step)
+    fps = animation.frames_per_second if fps is None else float(fps)
+    if not (np.isfinite(fps) and fps > 0):
+        raise KeybakeError(f"fps: expected a positive number, got {fps:g}")
+    return animation.time_codes_per_second / fps
+
+
+def _range(animation: Animation, start, end) -> tuple[float, float]:
+    first, last = animation.key_time_range()
+    if start is None:
+        start = animation.start_time_code if animation.start_time_code is not None else first
+    if end is None:
+        end = animation.end_time_code if animation.end_time_code is not None else last
+    return float(start), float(end)
+
+
+def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold"):
+    """Evaluate ``tracks`` at ``times``.
+
+    Parameters
+    ----------
+    tracks : sequence of Track
+    times : ndarray, shape (m,)
+    method : str
+        A key of :data:`keybake.interpolate.METHODS`.
+    extrapolate : {"hold", "loop", "pingpong"}
+
+    Returns
+    -------
+    translation : ndarray, shape (tracks, m, 3)
+    rotation : ndarray, shape (tracks, m, 4)
+        Sign-continuous along the samples of each track.
+    scale : ndarray, shape (tracks, m, 3)
+    euler : ndarray, shape (tracks, m, 3) or None
+        Degrees, for the methods that produce Euler angles.
+    """
+    fn = get_method(method)
+    times = np.asarray(times, dtype=np.float64)
+    n, m = len(tracks), times.size
+    keys = build_keys(tracks)
+    local = [extrapolate_times(times, t.times[0], t.times[-1], extrapolate) for t in tracks]
+    query = build_query(keys, local)
+    out_t, out_r, out_s = np.empty((n * m, 3)), np.empty((n * m, 4)), np.empty((n * m, 3))
+    out_e = None
+    for lo in range(0, n * m, CHUNK_SAMPLES):
+        sl = slice(lo, min(lo + CHUNK_SAMPLES, n * m))
+        t, r, s, e = fn(keys, query.take(sl))
+        out_t[sl], out_r[sl], out_s[sl] = t, r, s
+        if e is not None:
+            if out_e is None:
+                out_e = np.empty((n * m, 3))
+            out_e[sl] = e
+    quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
+    for a in (out_t, out_r, out_s, out_e):
+        if a is not None:
+            a.setflags(write=False)  # tracks will share these buffers, read-only
+    shape = lambda a: None if a is None else a.reshape(n, m, -1)  # noqa: E731
+    return shape(out_t), shape(out_r), shape(out_s), shape(out_e)
+
+
+def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
+             method: str = "slerp", keep_keys: bool = False, extrapolate: str = "hold",
+             max_samples: int = MAX_SAMPLES) -> Animation:
+    """Bake ``animation`` at new sample times.
+
+    Parameters
+    ----------
+    animation : Animation
+    fps : float, optional
+        Samples per second; Δ = timeCodesPerSecond / fps time codes.
+        Default: the animation's framesPerSecond.
+    step : float, optional
+        Δ in time codes (exclusive with ``fps`` and ``times``).
+    times : array_like, optional
+        Explicit sample times.
+    start, end : float, optional
+        Range; default the source's start/end time codes, else its key range.
+    method : {"slerp", "nlerp", "screw", "dlb", "euler", "step"}
+    keep_keys : bool
+        Also sample at every original key time inside the range.
+    extrapolate : {"hold", "loop", "pingpong"}
+    max_samples : int
+        Refuse when samples × tracks exceeds this, before allocating.
+
+    Returns
+    -------
+    Animation
+        Every track sampled at the same times; start/end = the sample range;
+        timing and metadata of the source kept.
+    """
+    if times is not None and (fps is not None or step is not None):
+        raise KeybakeError("--times excludes --fps and --step; expected only one way to give samples")
+    get_method(method)
+    start, end = _range(animation, start, end)
+    delta = None if times is not None else _step(animation, fps, step)
+    key_times = np.concatenate([t.times for t in animation.tracks]) if keep_keys and animation.tracks else None
+    samples = sample_times(start=start, end=end, step=delta, times=times, key_times=key_times,
+                           tracks=len(animation.tracks), max_samples=max_samples)
+    if samples.size == 0:
+        raise KeybakeError(f"no sample time inside [{start:g}, {end:g}]; expected at least one")
+    tracks = animation.tracks
+    t, r, s, e = evaluate(tracks, samples, method=method, extrapolate=extrapolate)
+    baked = tuple(
+        track.with_keys(samples, t[j], r[j], s[j], euler=None if e is None else e[j])
+        for j, track in enumerate(tracks)
+    )
+    return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]))

@@ -1,0 +1,118 @@
+"""Sample times (SPEC §5) and extrapolation outside a track's keys."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import KeybakeError
+
+__all__ = ["sample_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "BYTES_PER_SAMPLE"]
+
+EXTRAPOLATIONS = ("hold", "loop", "pingpong")
+#: Default ceiling on samples × tracks (``--max-samples``).
+MAX_SAMPLES = 50_000_000
+#: Output bytes per sample of one track: translation, rotation, scale, time.
+BYTES_PER_SAMPLE = 8 * (3 + 4 + 3 + 1)
+
+
+def _positive(name: str, value) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise KeybakeError(f"{name}: expected a positive number, got {value:g}")
+    return value
+
+
+def _finite(name: str, value) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise KeybakeError(f"{name}: expected a finite number, got {value:g}")
+    return value
+
+
+def sample_times(*, start: float, end: float, step: float | None = None, times=None,
+                 key_times=None, tracks: int = 1, max_samples: int = MAX_SAMPLES) -> np.ndarray:
+    """The sample times of a resample, in time codes.
+
+    Parameters
+    ----------
+    start, end : float
+        Inclusive range; ``end >= start``.
+    step : float, optional
+        Δ between samples: ``t_k = start + k·Δ`` for
+        ``k = 0 … floor((end − start)/Δ + 1e-9)``, by multiplication.
+    times : array_like, shape (m,), optional
+        Explicit strictly increasing times (instead of ``step``), kept if
+        inside [start, end].
+    key_times : array_like, optional
+        Extra times (``--keep-keys``) merged in when inside the range.
+    tracks : int
+        Number of tracks, for the ``max_samples`` guard.
+    max_samples : int
+        Refuse (before allocating) when samples × tracks exceeds this.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Strictly increasing.
+    """
+    start = _finite("start", start)
+    end = _finite("end", end)
+    if end < start:
+        raise KeybakeError(f"end: expected end >= start, got end {end:g} < start {start:g}")
+    if times is not None:
+        out = np.asarray(times, dtype=np.float64).reshape(-1)
+        if out.size == 0 or not np.all(np.isfinite(out)):
+            raise KeybakeError("times: expected a non-empty list of finite numbers")
+        bad = np.flatnonzero(np.diff(out) <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise KeybakeError(f"times[{i + 1}]: expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g}")
+        out = out[(out >= start) & (out <= end)]
+    else:
+        step = _positive("step", step)
+        count = math.floor((end - start) / step + 1e-9) + 1
+        _guard(count, tracks, max_samples)
+        out = start + np.arange(count, dtype=np.float64) * step
+    if key_times is not None:
+        keys = np.asarray(key_times, dtype=np.float64)
+        out = np.union1d(out, keys[(keys >= start) & (keys <= end)])
+    _guard(out.size, tracks, max_samples)
+    return out
+
+
+def _guard(count: int, tracks: int, max_samples: int) -> None:
+    total = count * max(tracks, 1)
+    if total > max_samples:
+        gib = total * BYTES_PER_SAMPLE / 2**30
+        raise KeybakeError(
+            f"{count} samples x {max(tracks, 1)} tracks = {total} samples (~{gib:.1f} GiB) "
+            f"exceeds the limit of {max_samples}; expected fewer (raise it with --max-samples)"
+        )
+
+
+def extrapolate_times(t, first: float, last: float, mode: str = "hold") -> np.ndarray:
+    """Map times outside ``[first, last]`` back inside, as the mode says.
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,)
+    first, last : float
+        The track's first and last key times.
+    mode : {"hold", "loop", "pingpong"}
+        hold clamps; loop repeats the key range; pingpong plays it forwards
+        then backwards.  Times inside the range are never changed.
+    """
+    if mode not in EXTRAPOLATIONS:
+        raise KeybakeError(f"extrapolate: unknown mode {mode!r}; expected one of {', '.join(EXTRAPOLATIONS)}")
+    t = np.asarray(t, dtype=np.float64)
+    period = last - first
+    if mode == "hold" or period <= 0:
+        return np.clip(t, first, last)
+    outside = (t < first) | (t > last)
+    if mode == "loop":
+        mapped = first + np.mod(t - first, period)
+    else:
+        phase = np.mod(t - first, 2.0 * period)
+        mapped = first + np.where(phase > period, 2.0 * period - phase, phase)
+    return np.where(outside, mapped, t)
