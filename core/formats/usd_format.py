@@ -72,11 +72,13 @@ OP_SUFFIX = "keybake"
 # diagnostics
 # --------------------------------------------------------------------------
 
-_PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__::")
+_PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__(::|_)")
+# The text parser names the PEGTL grammar rule it was matching; users need the place only.
+_PARSE_RULE = re.compile(r"parse error matching .*? at '", flags=re.S)
 
 
 def _clean(text: str) -> str:
-    return _PXR_NOISE.sub("", str(text)).strip()
+    return _PARSE_RULE.sub("parse error at '", _PXR_NOISE.sub("", str(text))).strip()
 
 
 def _tf_messages(exc: Exception) -> str:
