@@ -503,14 +503,17 @@ def _header(animation: Animation, sublayer: str | None, default_prim: str | None
     meta["doc"] = '"Baked by keybake"'
     meta["endTimeCode"] = repr(float(end))
     meta["framesPerSecond"] = repr(float(animation.frames_per_second))
-    if "metersPerUnit" in animation.metadata:
-        meta["metersPerUnit"] = repr(float(animation.metadata["metersPerUnit"]))
+    # Always authored (USD's fallbacks when unknown, which mean the same):
+    # validators reject a stage that leaves them implicit.
+    meta["metersPerUnit"] = repr(float(animation.metadata.get("metersPerUnit", UsdGeom.LinearUnits.centimeters)))
     meta["startTimeCode"] = repr(float(start))
     if sublayer is not None:
         meta["subLayers"] = f"[\n        @{sublayer}@\n    ]"
     meta["timeCodesPerSecond"] = repr(float(animation.time_codes_per_second))
-    if "upAxis" in animation.metadata:
-        meta["upAxis"] = f'"{animation.metadata["upAxis"]}"'
+    up = str(animation.metadata.get("upAxis", UsdGeom.GetFallbackUpAxis()))
+    if up not in ("Y", "Z"):
+        raise KeybakeError(f"upAxis: expected Y or Z, got {up!r}")
+    meta["upAxis"] = f'"{up}"'
     lines = "".join(f"    {k} = {v}\n" for k, v in meta.items())
     return f"#usda 1.0\n(\n{lines})\n\n"
 
