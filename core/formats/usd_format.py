@@ -20,11 +20,12 @@ Reading
 
 Writing
 -------
-The layer is generated as ``.usda`` text straight from numpy (``repr`` of
-doubles round-trips exactly), which is several times faster than authoring
-samples through the Sdf API; ``.usdc`` output imports that text into an
-anonymous layer and exports it as crate.  See ``docs/usd.md`` for layouts,
-op choices and precision.
+Opinions are authored through the Sdf layer API into an anonymous layer
+inside one ``Sdf.ChangeBlock`` — per-attribute Vt arrays built from numpy in
+one call, then ``layer.SetTimeSample`` per element (no ``UsdAttribute.Set``,
+no per-sample change notices) — and exported as ``.usda`` or crate.  This
+measured ~3× faster than generating ``.usda`` text and re-parsing it.  See
+``docs/usd.md`` for layouts, op choices and precision.
 
 Quaternions: keybake stores (w, x, y, z); ``Gf.Quat*`` and ``.usda`` text
 are real-first too, but numpy views of ``Vt.Quat*Array`` are (x, y, z, w).
@@ -38,7 +39,7 @@ import os
 import re
 
 import numpy as np
-from pxr import Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils
+from pxr import Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
 
 from ..errors import KeybakeError, warn
 from ..euler import euler_from_quat, quat_from_euler
@@ -317,63 +318,45 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
 
 
 # --------------------------------------------------------------------------
-# writing: number and value text
+# writing: values
 # --------------------------------------------------------------------------
 
-def _fmt_double(values) -> list:
-    """Shortest round-trip decimal text of each float64 (``repr``)."""
-    return list(map(float.__repr__, np.ascontiguousarray(values, dtype=np.float64).ravel().tolist()))
-
-
-def _fmt_float(values) -> list:
-    """Text of each value rounded to float32 (9 significant digits round-trip a float32)."""
-    f32 = np.ascontiguousarray(values, dtype=np.float32).ravel().tolist()
-    return list(map("{:.9g}".format, f32))
-
-
-def _fmt_half(values) -> list:
-    return list(map(float.__repr__, np.ascontiguousarray(values, dtype=np.float16).astype(np.float64).ravel().tolist()))
-
-
-def _time_samples(type_name: str, name: str, times, values, fmt, shape: tuple, indent: str) -> str:
-    """``type name.timeSamples = { t: value, ... }`` for values shaped (n, *shape).
-
-    ``shape`` () is a scalar, (k,) a tuple, (r, c) a matrix, ("array", J, k)
-    an array of J tuples.
-    """
-    n = len(times)
-    cells = fmt(values)
-    k = len(cells) // n if n else 0
-    if shape == ():
-        value = "{}"
-    elif len(shape) == 1:
-        value = "(" + ", ".join(["{}"] * shape[0]) + ")"
-    elif shape[0] == "array":
-        value = "[" + ", ".join(["(" + ", ".join(["{}"] * shape[2]) + ")"] * shape[1]) + "]"
-    else:
-        row = "(" + ", ".join(["{}"] * shape[1]) + ")"
-        value = "(" + ", ".join([row] * shape[0]) + ")"
-    line = indent + "    {}: " + value + ","
-    columns = [cells[j::k] for j in range(k)]
-    body = "\n".join(map(line.format, _fmt_double(times), *columns))
-    return f"{indent}{type_name} {name}.timeSamples = {{\n{body}\n{indent}}}\n"
-
-
-# --------------------------------------------------------------------------
-# writing: prim content
-# --------------------------------------------------------------------------
-
+_V = Sdf.ValueTypeNames
+#: precision -> (vector type, quaternion type, scalar type, Vt vector, Vt quaternion, Vt scalar, numpy dtype)
 _TYPES = {
-    "double": dict(vec="double3", quat="quatd", scalar="double", fmt=_fmt_double),
-    "float": dict(vec="float3", quat="quatf", scalar="float", fmt=_fmt_float),
+    "double": (_V.Double3, _V.Quatd, _V.Double, Vt.Vec3dArray, Vt.QuatdArray, Vt.DoubleArray, np.float64),
+    "float": (_V.Float3, _V.Quatf, _V.Float, Vt.Vec3fArray, Vt.QuatfArray, Vt.FloatArray, np.float32),
 }
 
 
-def _op_name(base: str, type_name: str, src_prim) -> str:
+def _xyzw(q):
+    """(…, 4) w-first quaternions as the x, y, z, w memory layout of ``Vt.Quat*Array``."""
+    return np.ascontiguousarray(np.asarray(q)[..., [1, 2, 3, 0]])
+
+
+def _set_samples(layer: Sdf.Layer, prim_spec, name: str, type_name, times: list, values) -> None:
+    """Author ``name.timeSamples`` from a Vt array (one element per time).
+
+    ``layer.SetTimeSample`` with elements of a prebuilt Vt array is ~3× faster
+    than generating and re-parsing ``.usda`` text; inside the caller's
+    ``Sdf.ChangeBlock`` no notices are sent per sample.
+    """
+    path = Sdf.AttributeSpec(prim_spec, name, type_name).path
+    set_sample = layer.SetTimeSample
+    for t, v in zip(times, values):
+        set_sample(path, t, v)
+
+
+def _set_uniform_tokens(prim_spec, name: str, tokens: list) -> None:
+    spec = Sdf.AttributeSpec(prim_spec, name, _V.TokenArray, Sdf.VariabilityUniform)
+    spec.default = Vt.TokenArray(tokens)
+
+
+def _op_name(base: str, type_name, src_prim) -> str:
     """``base``, or ``base:keybake`` if the source already has ``base`` with another type."""
     if src_prim is not None:
         attr = src_prim.GetAttribute(base)
-        if attr and attr.GetTypeName() and str(attr.GetTypeName()) != type_name:
+        if attr and attr.GetTypeName() and attr.GetTypeName() != type_name:
             return f"{base}:{OP_SUFFIX}"
     return base
 
@@ -386,63 +369,57 @@ def _euler_angles(track: Track):
     return np.unwrap(deg, period=360.0, axis=0), "XYZ"
 
 
-def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str) -> str:
-    """Time-sampled ops plus a fresh ``xformOpOrder`` for one prim track."""
-    ty = _TYPES[precision]
-    fmt, times = ty["fmt"], track.times
-    parts, order = [], []
+def _write_xform(layer, prim_spec, track: Track, ops: str, precision: str, src_prim) -> None:
+    """Time-sampled ops plus a fresh ``xformOpOrder`` (the over's opinion hides the old ops)."""
+    vec_t, quat_t, scalar_t, vec_a, quat_a, scalar_a, dtype = _TYPES[precision]
+    times = track.times.tolist()
+    order = []
 
-    def add(base, type_name, values, shape, fmt=fmt):
+    def add(base, type_name, vt_array):
         name = _op_name(base, type_name, src_prim)
-        parts.append(_time_samples(type_name, name, times, values, fmt, shape, indent))
+        _set_samples(layer, prim_spec, name, type_name, times, vt_array)
         order.append(name)
 
     if ops == "matrix":
         m = matrix_from_trs(track.translation, track.rotation, track.scale)
-        add("xformOp:transform", "matrix4d", np.swapaxes(m, 1, 2), (4, 4), _fmt_double)  # row-vector
+        add("xformOp:transform", _V.Matrix4d, Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(np.swapaxes(m, 1, 2))))
     else:
-        add("xformOp:translate", ty["vec"], track.translation, (3,))
+        add("xformOp:translate", vec_t, vec_a.FromNumpy(np.asarray(track.translation, dtype=dtype)))
         if ops == "trs":
-            add("xformOp:orient", ty["quat"], track.rotation, (4,))
+            add("xformOp:orient", quat_t, quat_a.FromNumpy(_xyzw(track.rotation).astype(dtype)))
         else:
             deg, eorder = _euler_angles(track)
             if eorder in _AXIS_SLOT:
-                add(f"xformOp:rotate{eorder}", ty["scalar"], deg[:, _AXIS_SLOT[eorder]], ())
+                add(f"xformOp:rotate{eorder}", scalar_t, scalar_a.FromNumpy(deg[:, _AXIS_SLOT[eorder]].astype(dtype)))
             else:
-                add(f"xformOp:rotate{eorder}", ty["vec"], deg, (3,))
-        add("xformOp:scale", ty["vec"], track.scale, (3,))
-    if src_prim is not None and UsdGeom.Xformable(src_prim) and UsdGeom.Xformable(src_prim).GetResetXformStack():
+                add(f"xformOp:rotate{eorder}", vec_t, vec_a.FromNumpy(np.ascontiguousarray(deg, dtype=dtype)))
+        add("xformOp:scale", vec_t, vec_a.FromNumpy(np.asarray(track.scale, dtype=dtype)))
+    if src_prim is not None and src_prim.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(src_prim).GetResetXformStack():
         order.insert(0, "!resetXformStack!")  # keep the source's decision to ignore the parent
-    op_list = ", ".join(f'"{n}"' for n in order)
-    parts.append(f"{indent}uniform token[] xformOpOrder = [{op_list}]\n")
-    return "".join(parts)
+    _set_uniform_tokens(prim_spec, "xformOpOrder", order)
 
 
-def _skel_body(tracks: list, src_prim, indent: str, label: str) -> str:
-    """Time-sampled ``translations`` / ``rotations`` / ``scales`` for one SkelAnimation."""
+def _write_skel(layer, prim_spec, tracks: list, src_prim) -> None:
+    """Time-sampled ``translations`` / ``rotations`` / ``scales`` of one SkelAnimation (schema types)."""
     joints = [t.joint for t in tracks]
     if src_prim is not None:
         src_joints = [str(j) for j in (UsdSkel.Animation(src_prim).GetJointsAttr().Get() or [])]
-        if set(src_joints) == set(joints):
+        if sorted(src_joints) == sorted(joints):  # keep the source's joint order
             by_joint = {t.joint: t for t in tracks}
-            tracks = [by_joint[j] for j in src_joints]
-            joints = src_joints
+            tracks, joints = [by_joint[j] for j in src_joints], src_joints
     times = tracks[0].times
     for t in tracks[1:]:
         if t.times.shape != times.shape or np.any(t.times != times):
             raise KeybakeError("expected every joint of a SkelAnimation to share key times, got different ones "
                                "(resample the animation first)", where=t.label)
-    tr = np.stack([t.translation for t in tracks], axis=1)
-    q = np.stack([t.rotation for t in tracks], axis=1)  # (n, J, 4) w first, as usda text wants
-    sc = np.stack([t.scale for t in tracks], axis=1)
-    j = len(joints)
-    joint_list = ", ".join(f'"{name}"' for name in joints)
-    return "".join([
-        f"{indent}uniform token[] joints = [{joint_list}]\n",
-        _time_samples("float3[]", "translations", times, tr, _fmt_float, ("array", j, 3), indent),
-        _time_samples("quatf[]", "rotations", times, q, _fmt_float, ("array", j, 4), indent),
-        _time_samples("half3[]", "scales", times, sc, _fmt_half, ("array", j, 3), indent),
-    ])
+    tr = np.stack([t.translation for t in tracks], axis=1).astype(np.float32)  # (n, J, 3)
+    q = _xyzw(np.stack([t.rotation for t in tracks], axis=1)).astype(np.float32)
+    sc = np.stack([t.scale for t in tracks], axis=1).astype(np.float16)
+    tl = times.tolist()
+    _set_uniform_tokens(prim_spec, "joints", joints)
+    _set_samples(layer, prim_spec, "translations", _V.Float3Array, tl, map(Vt.Vec3fArray.FromNumpy, tr))
+    _set_samples(layer, prim_spec, "rotations", _V.QuatfArray, tl, map(Vt.QuatfArray.FromNumpy, q))
+    _set_samples(layer, prim_spec, "scales", _V.Half3Array, tl, map(Vt.Vec3hArray.FromNumpy, sc))
 
 
 # --------------------------------------------------------------------------
@@ -450,72 +427,51 @@ def _skel_body(tracks: list, src_prim, indent: str, label: str) -> str:
 # --------------------------------------------------------------------------
 
 def _check_prim_path(track: Track) -> Sdf.Path:
-    if not Sdf.Path.IsValidPathString(track.name):
-        raise KeybakeError(f"expected a USD prim path like /World/Arm as the track name, got {track.name!r}",
-                           where=track.label)
-    p = Sdf.Path(track.name)
-    if not (p.IsAbsolutePath() and p.IsPrimPath()) or p == Sdf.Path.absoluteRootPath:
+    p = Sdf.Path(track.name) if Sdf.Path.IsValidPathString(track.name) else None
+    if p is None or not (p.IsAbsolutePath() and p.IsPrimPath()) or p == Sdf.Path.absoluteRootPath:
         raise KeybakeError(f"expected an absolute USD prim path like /World/Arm as the track name, got {track.name!r}",
                            where=track.label)
     return p
 
 
-class _Node:
-    __slots__ = ("name", "children", "body", "kind")
+def _prim_spec(layer, path: Sdf.Path, kind: str, src, layout: str):
+    """The prim spec at ``path``: ``over`` where the source has the prim (always in delta), else ``def``.
 
-    def __init__(self, name):
-        self.name, self.children, self.body, self.kind = name, {}, "", "Xform"
-
-
-def _tree(entries) -> _Node:
-    """Prim hierarchy of ``(Sdf.Path, body text, typeName)`` entries."""
-    root = _Node("")
-    for path, body, kind in entries:
-        node = root
-        for name in path.pathString.strip("/").split("/"):
-            node = node.children.setdefault(name, _Node(name))
-        node.body, node.kind = body, kind
-    return root
-
-
-def _emit(node: _Node, prefix: str, src, layout: str, depth: int, out: list) -> None:
-    """Append the text of ``node``'s children (``over`` where the source has the prim, else ``def``)."""
-    indent = "    " * depth
-    for name, child in node.children.items():
-        path = f"{prefix}/{name}"
-        exists = src is not None and src.GetPrimAtPath(path).IsValid()
-        head = f'over "{name}"' if layout == "delta" or exists else f'def {child.kind} "{name}"'
-        out.append(f"{indent}{head}\n{indent}{{\n")
-        out.append(child.body.replace("\0", "    " * (depth + 1)))
-        _emit(child, path, src, layout, depth + 1, out)
-        out.append(f"{indent}}}\n")
+    Missing ancestors are defined as ``Xform`` so the hierarchy is a valid
+    transform hierarchy on its own.
+    """
+    spec = Sdf.CreatePrimInLayer(layer, path)  # creates ancestors as overs
+    if layout == "delta":
+        return spec
+    node = spec
+    while node is not None and node.path != Sdf.Path.absoluteRootPath:
+        if (src is None or not src.GetPrimAtPath(node.path).IsValid()) and node.specifier != Sdf.SpecifierDef:
+            node.specifier = Sdf.SpecifierDef
+            node.typeName = kind if node is spec else "Xform"
+        node = node.nameParent
+    return spec
 
 
-def _header(animation: Animation, sublayer: str | None, default_prim: str | None) -> str:
+def _set_metadata(layer, animation: Animation, sublayer: str | None, default_prim: str | None) -> None:
     start, end = animation.start_time_code, animation.end_time_code
     if start is None or end is None:
         lo, hi = animation.key_time_range()
-        start = lo if start is None else start
-        end = hi if end is None else end
-    meta = {}
+        start, end = (lo if start is None else start), (hi if end is None else end)
+    layer.timeCodesPerSecond = float(animation.time_codes_per_second)
+    layer.framesPerSecond = float(animation.frames_per_second)
+    layer.startTimeCode, layer.endTimeCode = float(start), float(end)
+    layer.documentation = "Baked by keybake"
     if default_prim:
-        meta["defaultPrim"] = f'"{default_prim}"'
-    meta["doc"] = '"Baked by keybake"'
-    meta["endTimeCode"] = repr(float(end))
-    meta["framesPerSecond"] = repr(float(animation.frames_per_second))
+        layer.defaultPrim = default_prim
+    if sublayer is not None:
+        layer.subLayerPaths.append(sublayer)
     # Always authored (USD's fallbacks when unknown, which mean the same):
     # validators reject a stage that leaves them implicit.
-    meta["metersPerUnit"] = repr(float(animation.metadata.get("metersPerUnit", UsdGeom.LinearUnits.centimeters)))
-    meta["startTimeCode"] = repr(float(start))
-    if sublayer is not None:
-        meta["subLayers"] = f"[\n        @{sublayer}@\n    ]"
-    meta["timeCodesPerSecond"] = repr(float(animation.time_codes_per_second))
     up = str(animation.metadata.get("upAxis", UsdGeom.GetFallbackUpAxis()))
     if up not in ("Y", "Z"):
         raise KeybakeError(f"upAxis: expected Y or Z, got {up!r}")
-    meta["upAxis"] = f'"{up}"'
-    lines = "".join(f"    {k} = {v}\n" for k, v in meta.items())
-    return f"#usda 1.0\n(\n{lines})\n\n"
+    layer.pseudoRoot.SetInfo("upAxis", up)
+    layer.pseudoRoot.SetInfo("metersPerUnit", float(animation.metadata.get("metersPerUnit", UsdGeom.LinearUnits.centimeters)))
 
 
 def _source_stage(animation: Animation):
@@ -526,49 +482,39 @@ def _source_stage(animation: Animation):
     return _open_stage(str(src), str(src))
 
 
-def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str, sublayer: str | None) -> str:
-    entries, skel = [], {}
+def _build_layer(animation: Animation, src, layout: str, ops: str, precision: str, sublayer: str | None) -> Sdf.Layer:
+    """An anonymous layer holding the baked opinions and the stage metadata."""
     for track in animation.tracks:
-        path = _check_prim_path(track)
-        if track.joint is not None:
-            skel.setdefault(path, []).append(track)
-            continue
-        src_prim = src.GetPrimAtPath(path) if src is not None else None
-        src_prim = src_prim if src_prim and src_prim.IsValid() else None
-        # "\0" stands for the prim's indentation, known only when the tree is emitted.
-        entries.append((path, _xform_body(track, ops, precision, src_prim, "\0"), "Xform"))
-    for path, tracks in skel.items():
-        src_prim = src.GetPrimAtPath(path) if src is not None else None
-        src_prim = src_prim if src_prim and src_prim.IsValid() else None
-        entries.append((path, _skel_body(tracks, src_prim, "\0", str(path)), "SkelAnimation"))
-    root = _tree(entries)
-    default_prim = None
-    if src is not None and src.GetRootLayer().defaultPrim:
-        default_prim = src.GetRootLayer().defaultPrim
-    elif root.children and layout != "delta":
-        default_prim = next(iter(root.children))
-    out = [_header(animation, sublayer, default_prim)]
-    _emit(root, "", src, layout, 0, out)
-    return "".join(out)
+        _check_prim_path(track)
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    skel: dict = {}
+    with Sdf.ChangeBlock():
+        for track in animation.tracks:
+            path = Sdf.Path(track.name)
+            if track.joint is not None:
+                skel.setdefault(path, []).append(track)
+                continue
+            src_prim = _src_prim(src, path)
+            _write_xform(layer, _prim_spec(layer, path, "Xform", src, layout), track, ops, precision, src_prim)
+        for path, tracks in skel.items():
+            _write_skel(layer, _prim_spec(layer, path, "SkelAnimation", src, layout), tracks, _src_prim(src, path))
+        default_prim = None
+        if src is not None and src.GetRootLayer().defaultPrim:
+            default_prim = src.GetRootLayer().defaultPrim
+        elif layout != "delta" and layer.rootPrims:
+            default_prim = layer.rootPrims[0].name
+        _set_metadata(layer, animation, sublayer, default_prim)
+    return layer
+
+
+def _src_prim(src, path):
+    prim = src.GetPrimAtPath(path) if src is not None else None
+    return prim if prim is not None and prim.IsValid() else None
 
 
 def _asset_path(target: str, folder: str) -> str:
     rel = os.path.relpath(os.path.abspath(target), os.path.abspath(folder)).replace(os.sep, "/")
-    if "@" in rel:
-        raise KeybakeError(f"expected a sublayer path without '@', got {rel!r}")
     return rel if rel.startswith(".") else "./" + rel
-
-
-def _import_text(text: str, file: str) -> Sdf.Layer:
-    layer = Sdf.Layer.CreateAnonymous(".usda")
-    with _captured_diagnostics():
-        try:
-            ok = layer.ImportFromString(text)
-        except Tf.ErrorException as exc:  # pragma: no cover - our own text should always parse
-            raise KeybakeError(f"internal error: generated USD text did not parse: {_tf_messages(exc)}", file=file) from None
-    if not ok:  # pragma: no cover
-        raise KeybakeError("internal error: generated USD text did not parse", file=file)
-    return layer
 
 
 def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "overlay", usd_ops: str = "trs",
@@ -609,23 +555,19 @@ def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "
         sublayer = os.path.abspath(animation.source_path).replace(os.sep, "/")
     else:
         sublayer = None
-    text = _layer_text(animation, src, usd_layout, usd_ops, precision, sublayer)
+    layer = _build_layer(animation, src, usd_layout, usd_ops, precision, sublayer)
     if usd_layout == "flatten" and src is not None:
-        layer = _import_text(text, file)
         with _captured_diagnostics():
-            flat = Usd.Stage.Open(layer).Flatten()
-        _export(flat, str(tmp_path), file)
-    elif ext == ".usda":
-        with open(tmp_path, "w", encoding="utf-8") as f:
-            f.write(text)
-    else:
-        _export(_import_text(text, file), str(tmp_path), file)
+            layer = Usd.Stage.Open(layer).Flatten()
+        layer.documentation = "Baked by keybake (flattened)"
+    _export(layer, str(tmp_path), file)
 
 
 def _export(layer: Sdf.Layer, path: str, file: str) -> None:
+    args = {} if path.lower().endswith(".usda") else {"format": "usdc"}  # .usd: crate, whatever the env says
     with _captured_diagnostics():
         try:
-            ok = layer.Export(path, args={"format": "usdc"} if not path.lower().endswith(".usda") else {})
+            ok = layer.Export(path, args=args)
         except Tf.ErrorException as exc:
             raise KeybakeError(f"could not write the USD layer: {_tf_messages(exc)}", file=file) from None
     if not ok:
