@@ -82,15 +82,30 @@ def trs_from_matrix(m):
         bad = int(np.flatnonzero(~np.all(np.isfinite(m), axis=(1, 2)))[0])
         raise KeybakeError("matrix: expected finite numbers, got NaN or Inf", where=f"key {bad}")
     a = m[:, :3, :3]
+    scale = np.linalg.norm(a, axis=1)  # column lengths: the scale when there is no shear
+    rot = a / np.where(scale > 0, scale, 1.0)[:, None, :]
+    gram = np.swapaxes(rot, 1, 2) @ rot
+    plain = (np.abs(gram - np.eye(3)).max(axis=(1, 2)) <= SHEAR_TOL) & (np.linalg.det(rot) > 0)
+    plain &= scale.min(axis=1) > SINGULAR_TOL * scale.max(axis=1)
+    sheared = np.zeros(len(m), dtype=bool)
+    if not plain.all():  # mirrored, sheared or singular keys: polar decomposition
+        hard = ~plain
+        rot[hard], scale[hard], sheared[hard] = _polar(a[hard], np.flatnonzero(hard))
+    rotation = quat_make_continuous(quat_from_matrix(rot))
+    return m[:, :3, 3].copy(), rotation, scale, sheared
+
+
+def _polar(a, keys):
+    """Rotation, scale = diag(P) and shear flags of ``a = R · P`` (k, 3, 3), by SVD."""
     u, sv, vt = np.linalg.svd(a)
     singular = sv[:, -1] <= SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300)
     if np.any(singular):
-        bad = int(np.flatnonzero(singular)[0])
+        i = int(np.flatnonzero(singular)[0])
         raise KeybakeError(
-            f"matrix: singular 3x3 part (zero scale), expected an invertible one; smallest singular value {sv[bad, -1]:g}",
-            where=f"key {bad}",
+            f"matrix: singular 3x3 part (zero scale), expected an invertible one; smallest singular value {sv[i, -1]:g}",
+            where=f"key {int(keys[i])}",
         )
-    mirror = np.ones((len(m), 3))
+    mirror = np.ones((len(a), 3))
     negative = np.linalg.det(a) < 0
     if np.any(negative):
         mirror[negative, _mirror_axis(a[negative])] = -1.0
@@ -101,8 +116,7 @@ def trs_from_matrix(m):
     scale = np.diagonal(p, axis1=-2, axis2=-1) * mirror
     off = p - np.diagonal(p, axis1=-2, axis2=-1)[..., None] * np.eye(3)
     sheared = np.max(np.abs(off), axis=(1, 2)) > SHEAR_TOL * sv[:, 0]
-    rotation = quat_make_continuous(quat_from_matrix(rot))
-    return m[:, :3, 3].copy(), rotation, scale, sheared
+    return rot, scale, sheared
 
 
 def _mirror_axis(a) -> int:
