@@ -50,13 +50,26 @@ def register(fmt: Format) -> Format:
     return fmt
 
 
+USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
+
+
+def _usd_call(name: str):
+    """A stand-in that imports the USD module (and pxr, ~0.5 s) only when used."""
+
+    def call(*args, **kwargs):
+        from . import usd_format
+
+        return getattr(usd_format, name)(*args, **kwargs)
+
+    return call
+
+
 def _ensure_registered() -> None:
-    if not FORMATS:
+    if "json" not in FORMATS:
         from . import json_format  # noqa: F401
-        try:
-            from . import usd_format  # noqa: F401
-        except ImportError:  # pragma: no cover - usd-core is a hard dependency
-            pass
+    if "usd" not in FORMATS:
+        register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"),
+                        write=_usd_call("write_usd"), stdio_extension=".usda"))
 
 
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:

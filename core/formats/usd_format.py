@@ -46,11 +46,10 @@ from ..euler import euler_from_quat, quat_from_euler
 from ..matrix import matrix_from_trs, trs_from_matrix
 from ..model import EULER_ORDERS, Animation, Track
 from ..quaternion import quat_angle, quat_make_continuous
-from . import Format, register
+from . import USD_EXTENSIONS, Format, register
 
 __all__ = ["read_usd", "write_usd", "validation_errors", "USD_LAYOUTS", "USD_OPS", "PRECISIONS"]
 
-USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 USD_LAYOUTS = ("overlay", "flatten", "delta")
 USD_OPS = ("trs", "matrix", "euler")
 PRECISIONS = ("double", "float")
