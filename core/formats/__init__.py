@@ -9,6 +9,7 @@ an existing output untouched and no partial file.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import io
 import os
 import sys
@@ -16,7 +17,7 @@ import tempfile
 from dataclasses import dataclass
 from typing import BinaryIO, Callable, Optional
 
-from ..errors import KeybakeError
+from ..errors import KeybakeError, warn
 from ..model import Animation
 
 __all__ = ["Format", "register", "format_for", "load", "save", "atomic_output", "FORMATS"]
@@ -110,8 +111,20 @@ def load(path_or_file, format: str | None = None, **options) -> Animation:
     format : str, optional
         ``"json"`` or ``"usd"``; default: by extension (stdin: JSON).
     **options
-        Reader options (USD: ``select``, a list of prim-path globs).
+        ``select``: a list of fnmatch globs on track names (prim paths);
+        only matching tracks are kept, whatever the format.
     """
+    animation = _read(path_or_file, format, **options)
+    select = options.get("select")
+    if select:
+        keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
+        if not keep and animation.tracks:
+            warn(f"--select {' '.join(select)} matched none of the {len(animation.tracks)} tracks", file=_label(path_or_file))
+        animation = animation.replace(tracks=keep)
+    return animation
+
+
+def _read(path_or_file, format, **options) -> Animation:
     label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         path = str(path_or_file)
