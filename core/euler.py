@@ -92,7 +92,12 @@ def euler_from_matrix(m, order: str = "XYZ") -> np.ndarray:
     b = np.arctan2(-eps * m[..., k, i], cos_b)
     locked = cos_b < GIMBAL_EPS
     a = np.where(locked, np.arctan2(-eps * m[..., j, k], m[..., j, j]), np.arctan2(eps * m[..., k, j], m[..., k, k]))
-    c = np.where(locked, 0.0, np.arctan2(eps * m[..., j, i], m[..., i, i]))
+    # c from M' = R · R_i(a)⁻¹ = R_k(c) · R_j(b), whose column j is R_k(c) e_j: unit-size
+    # entries, so c stays accurate near gimbal lock (column i of R shrinks with cos b there)
+    ca, sa = np.cos(a), np.sin(a)
+    col_i = ca * m[..., i, j] - eps * sa * m[..., i, k]
+    col_j = ca * m[..., j, j] - eps * sa * m[..., j, k]
+    c = np.where(locked, 0.0, np.arctan2(-eps * col_i, col_j))
     out = np.empty(m.shape[:-2] + (3,))
     out[..., i], out[..., j], out[..., k] = a, b, c
     return np.degrees(out)
