@@ -257,7 +257,7 @@ def test_gimbal_lock_poses_round_trip_without_nan(order, middle):
     ang = keybake.euler_from_quat(q, order)
     assert np.all(np.isfinite(ang))
     back = keybake.quat_from_euler(ang, order)
-    assert rot_err_deg(back, q).max() <= 1e-5  # gimbal lock costs conditioning: ~sqrt(eps)
+    assert rot_err_deg(back, q).max() <= ROT_TOL_DEG
 
 
 # -- matrices ------------------------------------------------------------------------------
