@@ -151,10 +151,14 @@ class Track:
         return int(self.times.size)
 
     def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
-        """A copy carrying new keys (identity, parent and order kept)."""
+        """A copy carrying new keys (identity, parent and order kept).
+
+        ``euler`` angles of a track that had none are in XYZ order, the order
+        interpolation derives them in (:mod:`keybake.interpolate`).
+        """
         return dataclasses.replace(
             self, times=times, translation=translation, rotation=rotation, scale=scale,
-            euler=euler, euler_order=self.euler_order if euler is not None else None,
+            euler=euler, euler_order=(self.euler_order or "XYZ") if euler is not None else None,
         )
 
 
