@@ -21,6 +21,11 @@ def pytest_addoption(parser):
                      help="Rewrite fixtures/golden/*/expected.json from the current CLI output.")
 
 
+def pytest_configure(config):
+    config.addinivalue_line("markers", "packaging: builds/installs keybake into a temporary venv "
+                            "(runs in the normal suite; deselect with -m 'not packaging')")
+
+
 @pytest.fixture
 def update_golden(request) -> bool:
     return bool(request.config.getoption("--update-golden"))

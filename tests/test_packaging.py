@@ -12,6 +12,8 @@ import pytest
 
 from helpers import ARM, REPO
 
+pytestmark = pytest.mark.packaging
+
 
 def _py(code, python=sys.executable, cwd=None):
     return subprocess.run([python, "-c", code], capture_output=True, text=True, timeout=120, cwd=cwd)
