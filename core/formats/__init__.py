@@ -51,8 +51,11 @@ def register(fmt: Format) -> Format:
 
 
 def _ensure_registered() -> None:
-    if not FORMATS:
+    # Per format, not "if not FORMATS": importing one format module first
+    # (e.g. ``keybake.formats.usd_format``) must not hide the other.
+    if "json" not in FORMATS:
         from . import json_format  # noqa: F401
+    if "usd" not in FORMATS:
         try:
             from . import usd_format  # noqa: F401
         except ImportError:  # pragma: no cover - usd-core is a hard dependency
