@@ -467,3 +467,14 @@ def test_golden_dir_has_a_golden_per_fixture():
     for case, spec in CASES.items():
         assert os.path.exists(fx(spec["input"])) and spec["description"]
         assert os.path.exists(os.path.join(GOLDEN, f"{case}.usda"))
+
+
+def test_importing_the_usd_format_first_keeps_json_available(tmp_path):
+    """Regression: ``import keybake.formats.usd_format`` first used to hide the JSON format."""
+    import subprocess
+    import sys
+    code = ("import keybake.formats.usd_format, keybake, sys; "
+            "keybake.save(keybake.load(sys.argv[1]), sys.argv[2])")
+    subprocess.run([sys.executable, "-c", code, fx("trs.usda"), str(tmp_path / "k.json")], check=True)
+    with open(tmp_path / "k.json") as f:
+        assert json.load(f)["tracks"][0]["name"] == "/World/Box"
