@@ -66,6 +66,7 @@ def _usd_call(name: str):
 
 
 def _ensure_registered() -> None:
+    # Per format: importing one format module first (e.g. usd_format) must not hide the other.
     if "json" not in FORMATS:
         from . import json_format  # noqa: F401
     if "usd" not in FORMATS:
