@@ -51,8 +51,13 @@ def test_trs_fixture_tracks_and_metadata():
     assert (anim.start_time_code, anim.end_time_code) == (0, 48)
     assert anim.metadata == {"upAxis": "Z", "metersPerUnit": 0.01}
     assert anim.source_path == os.path.abspath(fx("trs.usda"))
-    q = anim.tracks[0].rotation
-    assert np.all(np.sum(q[1:] * q[:-1], axis=1) >= 0)  # sign-continuous despite the flipped key
+    # a lone orient op keeps its authored signs (inspect reports the flipped key)
+    track = anim.tracks[0]
+    stage = Usd.Stage.Open(fx("trs.usda"))
+    orient = UsdGeom.Xformable(stage.GetPrimAtPath("/World/Box")).GetOrderedXformOps()[1]
+    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in map(orient.Get, track.times.tolist())])
+    np.testing.assert_allclose(track.rotation, authored, atol=1e-6)
+    assert np.any(np.sum(authored[1:] * authored[:-1], axis=1) < 0)  # the fixture does flip a sign
 
 
 def test_layer_offset_and_scale_map_keys_to_stage_time():

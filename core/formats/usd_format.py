@@ -178,6 +178,22 @@ def _authored_euler(op, times, rotation):
     return euler, order
 
 
+def _authored_signs(ops, times, rotation) -> np.ndarray:
+    """``rotation`` with the signs of a lone ``orient`` op's authored quaternions.
+
+    The decomposed matrices lose the sign; keeping the authored one lets
+    ``inspect`` report sign flips in the source.  Unchanged when the orient op
+    is not the prim's only rotation or does not reproduce it.
+    """
+    rot = [op for op in ops if _op_type(op) in _ROTATION_OPS]
+    if len(rot) != 1 or _op_type(rot[0]) != "orient" or rot[0].IsInverseOp():
+        return rotation
+    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in (rot[0].Get(t) for t in times)], dtype=np.float64)
+    if authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
+        return rotation
+    return np.where(np.sum(authored * rotation, axis=1, keepdims=True) < 0, -rotation, rotation)
+
+
 def _xform_track(prim, file: str, parent: str | None) -> Track | None:
     """The track of one xformable prim, or None when nothing is time-sampled."""
     xf = UsdGeom.Xformable(prim)
@@ -205,6 +221,7 @@ def _xform_track(prim, file: str, parent: str | None) -> Track | None:
     rot_op = _single_rotate_op(ops)
     if rot_op is not None:
         euler, order = _authored_euler(rot_op, times.tolist(), rotation)
+    rotation = _authored_signs(ops, times.tolist(), rotation)
     rot_names = [op.GetOpName() for op in ops if _op_type(op) in _ROTATION_OPS]
     source = "usd:" + (",".join(rot_names) if rot_names else "xformOp")
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
