@@ -127,7 +127,7 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     tracks = animation.tracks
     t, r, s, e = evaluate(tracks, samples, method=method, extrapolate=extrapolate)
     baked = tuple(
-        track.with_keys(samples, t[j], r[j], s[j], euler=None if e is None else e[j])
+        track.with_keys(samples, t[j], r[j], s[j], euler=None if e is None or track.euler_order is None else e[j])
         for j, track in enumerate(tracks)
     )
     return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]))
