@@ -12,7 +12,7 @@ Register a new method with :func:`register_method`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -45,6 +45,18 @@ class Keys:
     euler: np.ndarray
     order: np.ndarray
     offsets: np.ndarray
+    #: Per-interval tables of the fast methods, built once per Keys.
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def next_index(self) -> np.ndarray:
+        """(K,) the key after each key inside its track (itself for a track's last key)."""
+        nxt = self.cache.get("next")
+        if nxt is None:
+            nxt = np.arange(1, len(self.times) + 1, dtype=np.intp)
+            last = self.offsets[1:] - 1
+            nxt[last[last >= 0]] = last[last >= 0]
+            self.cache["next"] = nxt
+        return nxt
 
 
 @dataclass(frozen=True)
@@ -68,9 +80,17 @@ def _track_euler(track):
     return np.unwrap(angles, period=360.0, axis=0), "XYZ"
 
 
-def build_keys(tracks) -> Keys:
-    """Concatenate the keys of ``tracks`` (sign-continuous rotations per track)."""
-    eulers = [_track_euler(t) for t in tracks]
+#: Methods that never look at Keys.euler / Keys.order (build_keys may skip them).
+NO_EULER_METHODS = frozenset({"slerp", "nlerp", "screw", "dlb"})
+
+
+def build_keys(tracks, *, euler: bool = True) -> Keys:
+    """Concatenate the keys of ``tracks`` (sign-continuous rotations per track).
+
+    ``euler=False`` skips deriving Euler angles (``Keys.euler`` is then zeros
+    and ``order`` "XYZ"), for the methods in :data:`NO_EULER_METHODS`.
+    """
+    eulers = [_track_euler(t) if euler else (None, "XYZ") for t in tracks]
     counts = [t.key_count for t in tracks]
     cat = lambda arrays, width: np.concatenate(arrays) if arrays else np.zeros((0, width))  # noqa: E731
     return Keys(
@@ -78,13 +98,13 @@ def build_keys(tracks) -> Keys:
         translation=cat([t.translation for t in tracks], 3),
         rotation=cat([quat_make_continuous(t.rotation) for t in tracks], 4),
         scale=cat([t.scale for t in tracks], 3),
-        euler=cat([e for e, _ in eulers], 3),
+        euler=cat([e for e, _ in eulers], 3) if euler else np.zeros((sum(counts), 3)),
         order=np.repeat(np.array([o for _, o in eulers] or ["XYZ"], dtype=object), counts) if tracks else np.zeros(0, object),
         offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.intp),
     )
 
 
-def build_query(keys: Keys, local_times) -> Query:
+def build_query(keys: Keys, local_times, tracks=None) -> Query:
     """Bracket each track's (already extrapolated) sample times.
 
     Parameters
@@ -92,24 +112,30 @@ def build_query(keys: Keys, local_times) -> Query:
     keys : Keys
     local_times : list of ndarray
         One array of sample times per track, inside that track's key range.
+    tracks : sequence of int, optional
+        The track index of each entry of ``local_times`` (default 0, 1, …),
+        so a block of tracks can be bracketed on its own.
     """
     i0s, i1s, us, firsts, lasts = [], [], [], [], []
-    for j, t in enumerate(local_times):
+    for j, t in zip(range(len(local_times)) if tracks is None else tracks, local_times):
         lo, hi = int(keys.offsets[j]), int(keys.offsets[j + 1])
         kt = keys.times[lo:hi]
         if hi - lo == 1:
             i0 = np.zeros(t.shape, np.intp)
             i1, u = i0, np.zeros(t.shape)
         else:
-            i0 = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, hi - lo - 2)
+            i0 = np.searchsorted(kt, t, side="right")
+            i0 -= 1
+            np.clip(i0, 0, hi - lo - 2, out=i0)
             i1 = i0 + 1
-            u = np.clip((t - kt[i0]) / (kt[i1] - kt[i0]), 0.0, 1.0)
+            k0 = kt[i0]
+            u = np.clip((t - k0) / (kt[i1] - k0), 0.0, 1.0)
         i0s.append(i0 + lo)
         i1s.append(i1 + lo)
         us.append(u)
         firsts.append(np.full(t.shape, lo, np.intp))
         lasts.append(np.full(t.shape, hi - 1, np.intp))
-    cat = lambda a, dt: np.concatenate(a) if a else np.zeros(0, dt)  # noqa: E731
+    cat = lambda a, dt: (a[0] if len(a) == 1 else np.concatenate(a)) if a else np.zeros(0, dt)  # noqa: E731
     return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), cat(firsts, np.intp), cat(lasts, np.intp))
 
 
@@ -139,7 +165,107 @@ def slerp_rotation(keys: Keys, q: Query) -> np.ndarray:
     return _unit(w0[:, None] * q0 + w1[:, None] * q1)
 
 
-def method_slerp(keys: Keys, q: Query):
+# -- fast slerp / screw: precompute per key interval, gather once per sample --
+#
+# Interval i runs from key i to key next[i] (the Query's i1 for every sample
+# whose i0 is i).  Each per-interval quantity is its own contiguous (K, w)
+# array: numpy is several times slower on strided column views.
+
+
+def _interval_table(keys: Keys, screw: bool) -> dict:
+    """Per-interval arrays for slerp (and screw), cached on ``keys``."""
+    name = "screw" if screw else "slerp"
+    hit = keys.cache.get(name)
+    if hit is not None:
+        return hit
+    nxt = keys.next_index()
+    q0, q1 = keys.rotation, keys.rotation[nxt]
+    t0, t1 = keys.translation, keys.translation[nxt]
+    theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
+    small = theta < SLERP_EPS
+    inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
+    hit = dict(t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
+               a=q0 * inv_sin[:, None], b=q1 * inv_sin[:, None], theta=theta, inv_sin=inv_sin,
+               small=small, any_small=bool(small.any()))
+    if screw:
+        # (R, t)^u translation = u·t∥ + sin(uθ)/sin θ · rot(axis, (u−1)θ) t⊥ in key i's frame
+        # (θ = half the rotation angle = the slerp arc); rotated into the parent frame once here.
+        v = quat_multiply(quat_conjugate(q0), q1)[:, 1:]
+        sin_half = np.linalg.norm(v, axis=1)
+        axis = np.where((sin_half > 0)[:, None], v / np.where(sin_half > 0, sin_half, 1.0)[:, None],
+                        np.array([1.0, 0.0, 0.0]))
+        local = quat_rotate(quat_conjugate(q0), t1 - t0)
+        t_par = np.sum(local * axis, axis=1, keepdims=True) * axis
+        t_perp = local - t_par
+        hit.update(par=quat_rotate(q0, t_par), perp=quat_rotate(q0, t_perp),
+                   cross=quat_rotate(q0, np.cross(axis, t_perp)))
+    keys.cache[name] = hit
+    return hit
+
+
+def _fast_into(keys: Keys, q: Query, out_t, out_r, out_s, screw: bool) -> bool:
+    """Evaluate slerp/screw into the given (m, 3/4/3) buffers; False if ``q`` is not a bracketing query."""
+    tab = _interval_table(keys, screw)
+    i0 = q.i0
+    if not np.array_equal(keys.next_index()[i0], q.i1):
+        return False
+    take = lambda name: np.take(tab[name], i0, axis=0)  # noqa: E731
+    u = q.u
+    uc = u[:, None]
+    np.multiply(take("ds"), uc, out=out_s)
+    out_s += take("s0")
+    theta = take("theta")
+    ut = u * theta
+    b = np.sin(ut)
+    theta *= 1.0 - u  # now (1 - u)·θ
+    a = np.sin(theta)
+    sm = tab["small"][i0] if tab["any_small"] else None
+    if sm is not None and not sm.any():
+        sm = None
+    np.multiply(take("a"), a[:, None], out=out_r)
+    g = take("b")
+    g *= b[:, None]
+    out_r += g
+    if screw:
+        ratio = b * take("inv_sin")
+        if sm is not None:
+            ratio[sm] = u[sm]
+        np.multiply(take("par"), uc, out=out_t)
+        g = take("perp")
+        g *= (ratio * np.cos(theta))[:, None]
+        out_t += g
+        g = take("cross")
+        g *= (ratio * a)[:, None]
+        out_t -= g
+        out_t += take("t0")
+    else:
+        np.multiply(take("dt"), uc, out=out_t)
+        out_t += take("t0")
+    if sm is not None:  # tiny arcs: normalised lerp (a, b hold the keys themselves there)
+        us, ism = uc[sm], i0[sm]
+        out_r[sm] = _unit((1.0 - us) * tab["a"][ism] + us * tab["b"][ism])
+    return True
+
+
+def _fast_method(screw: bool, fallback: Callable) -> Callable:
+    def into(keys: Keys, q: Query, out_t, out_r, out_s):
+        if not _fast_into(keys, q, out_t, out_r, out_s, screw):
+            out_t[...], out_r[...], out_s[...], _ = fallback(keys, q)
+
+    def method(keys: Keys, q: Query):
+        m = len(q.u)
+        out = np.empty((m, 3)), np.empty((m, 4)), np.empty((m, 3))
+        into(keys, q, *out)
+        return out + (None,)
+
+    method.into = into
+    method.__name__ = "method_screw" if screw else "method_slerp"
+    method.__doc__ = fallback.__doc__
+    return method
+
+
+def _method_slerp_plain(keys: Keys, q: Query):
+    """Slerp rotation (nlerp below SLERP_EPS), linear translation and scale."""
     t, s = _linear_ts(keys, q)
     return t, slerp_rotation(keys, q), s, None
 
@@ -149,7 +275,7 @@ def method_nlerp(keys: Keys, q: Query):
     return t, _unit(_lerp(keys.rotation, q.i0, q.i1, q.u)), s, None
 
 
-def method_screw(keys: Keys, q: Query):
+def _method_screw_plain(keys: Keys, q: Query):
     """ScLERP σ0(σ0⁻¹σ1)^u: slerped rotation, translation along the screw."""
     q0, q1 = keys.rotation[q.i0], keys.rotation[q.i1]
     t0, t1 = keys.translation[q.i0], keys.translation[q.i1]
@@ -187,6 +313,9 @@ def method_step(keys: Keys, q: Query):
     i = np.where(q.u >= 1.0, q.i1, q.i0)
     return keys.translation[i], keys.rotation[i], keys.scale[i], keys.euler[i]
 
+
+method_slerp = _fast_method(False, _method_slerp_plain)
+method_screw = _fast_method(True, _method_screw_plain)
 
 METHODS: dict[str, Callable] = {
     "slerp": method_slerp,

@@ -150,6 +150,23 @@ class Track:
     def key_count(self) -> int:
         return int(self.times.size)
 
+    def _with_checked_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
+        """:meth:`with_keys` for keys the library computed and checked itself.
+
+        Internal fast path for baked output: ``times`` strictly increasing and
+        finite, channels read-only float64 of shape (n, 3/4/3), finite, unit
+        quaternions, no zero scale -- the caller guarantees it (``resample``
+        checks the whole output buffers once), so the per-track validation
+        of the constructor is skipped.
+        """
+        new = object.__new__(type(self))
+        for f in dataclasses.fields(self):
+            object.__setattr__(new, f.name, getattr(self, f.name))
+        for k, v in (("times", times), ("translation", translation), ("rotation", rotation), ("scale", scale),
+                     ("euler", euler), ("euler_order", self.euler_order if euler is not None else None)):
+            object.__setattr__(new, k, v)
+        return new
+
     def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
         """A copy carrying new keys (identity, parent and order kept)."""
         return dataclasses.replace(

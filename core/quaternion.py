@@ -108,7 +108,10 @@ def quat_make_continuous(q, *, axis: int = 0, inplace: bool = False) -> np.ndarr
     if seq.shape[0] < 2:
         return out
     dots = np.einsum("...i,...i->...", seq[1:], seq[:-1])
-    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    negative = dots < 0
+    if not negative.any():  # the common case for baked output: nothing to flip
+        return out
+    flips = np.cumprod(np.where(negative, -1.0, 1.0), axis=0)
     seq[1:] *= flips[..., None]
     return out
 

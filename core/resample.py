@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import KeybakeError
-from .interpolate import build_keys, build_query, get_method
+from .interpolate import NO_EULER_METHODS, build_keys, build_query, get_method
 from .model import Animation
 from .quaternion import quat_make_continuous
 from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
@@ -17,7 +17,16 @@ RESAMPLE_DEFAULTS = dict(
 )
 
 #: Samples evaluated per block, bounding the temporaries of the maths.
-CHUNK_SAMPLES = 1 << 18
+CHUNK_SAMPLES = 1 << 16
+
+
+#: Methods whose output is known to be unit quaternions (trusted fast path).
+BUILTIN_METHODS = ("slerp", "nlerp", "screw", "dlb", "euler", "step")
+
+
+def _all_finite(*arrays) -> bool:
+    """True if every array is finite (a sum is finite iff no NaN/Inf, barring overflow, which only costs the fast path)."""
+    return all(a is None or bool(np.isfinite(np.add.reduce(a.reshape(-1)))) for a in arrays)
 
 
 def _step(animation: Animation, fps, step) -> float | None:
@@ -63,19 +72,30 @@ def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold")
     fn = get_method(method)
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
-    keys = build_keys(tracks)
-    local = [extrapolate_times(times, t.times[0], t.times[-1], extrapolate) for t in tracks]
-    query = build_query(keys, local)
+    keys = build_keys(tracks, euler=method not in NO_EULER_METHODS)
     out_t, out_r, out_s = np.empty((n * m, 3)), np.empty((n * m, 4)), np.empty((n * m, 3))
     out_e = None
-    for lo in range(0, n * m, CHUNK_SAMPLES):
-        sl = slice(lo, min(lo + CHUNK_SAMPLES, n * m))
-        t, r, s, e = fn(keys, query.take(sl))
-        out_t[sl], out_r[sl], out_s[sl] = t, r, s
-        if e is not None:
-            if out_e is None:
-                out_e = np.empty((n * m, 3))
-            out_e[sl] = e
+    into = getattr(fn, "into", None)
+    # Blocks of whole tracks (or slices of one long track) of about CHUNK_SAMPLES
+    # samples: the query and the maths' temporaries never exceed one block.
+    per_block = max(1, CHUNK_SAMPLES // max(m, 1))
+    for j0 in range(0, n, per_block):
+        j1 = min(n, j0 + per_block)
+        for s0 in range(0, m, CHUNK_SAMPLES) if j1 - j0 == 1 else (0,):
+            s1 = min(m, s0 + CHUNK_SAMPLES) if j1 - j0 == 1 else m
+            sub = times[s0:s1]
+            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in tracks[j0:j1]]
+            query = build_query(keys, local, range(j0, j1))
+            sl = slice(j0 * m + s0, (j1 - 1) * m + s1)
+            if into is not None:
+                into(keys, query, out_t[sl], out_r[sl], out_s[sl])
+                continue
+            t, r, s, e = fn(keys, query)
+            out_t[sl], out_r[sl], out_s[sl] = t, r, s
+            if e is not None:
+                if out_e is None:
+                    out_e = np.empty((n * m, 3))
+                out_e[sl] = e
     quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
@@ -126,8 +146,15 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         raise KeybakeError(f"no sample time inside [{start:g}, {end:g}]; expected at least one")
     tracks = animation.tracks
     t, r, s, e = evaluate(tracks, samples, method=method, extrapolate=extrapolate)
+    samples = np.array(samples, dtype=np.float64)
+    samples.setflags(write=False)
+    # One check of the whole output instead of one per track; anything odd
+    # (NaN/Inf, a scale through zero, a method of unknown provenance) goes
+    # through the validating constructor, which names the track and key.
+    trusted = method in BUILTIN_METHODS and _all_finite(t, r, s, e) and not np.any(s == 0)
+    make = (lambda tr: tr._with_checked_keys) if trusted else (lambda tr: tr.with_keys)  # noqa: E731
     baked = tuple(
-        track.with_keys(samples, t[j], r[j], s[j], euler=None if e is None or track.euler_order is None else e[j])
+        make(track)(samples, t[j], r[j], s[j], euler=None if e is None or track.euler_order is None else e[j])
         for j, track in enumerate(tracks)
     )
     return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]))
