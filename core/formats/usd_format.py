@@ -45,7 +45,7 @@ from ..euler import euler_from_quat, quat_from_euler
 from ..matrix import matrix_from_trs, trs_from_matrix
 from ..model import EULER_ORDERS, Animation, Track
 from ..quaternion import quat_angle, quat_make_continuous
-from . import Format, register
+from . import Format, register, usda_text
 
 __all__ = ["read_usd", "write_usd", "validation_errors", "USD_LAYOUTS", "USD_OPS", "PRECISIONS"]
 
@@ -342,6 +342,9 @@ def _time_samples(type_name: str, name: str, times, values, fmt, shape: tuple, i
     an array of J tuples.
     """
     n = len(times)
+    if fmt is _fmt_double and len(shape) <= 1:  # the common case, formatted in bulk (usda_text)
+        vals = np.asarray(values, dtype=np.float64)
+        return usda_text.time_samples(type_name, name, times, vals.reshape(n, -1) if shape else vals.reshape(n), indent)
     cells = fmt(values)
     k = len(cells) // n if n else 0
     if shape == ():
