@@ -222,38 +222,39 @@ def read_json(path: str, *, label: str | None = None, **_ignored) -> Animation:
 _INDENT = b"\n        "
 
 
-def _rows(a) -> bytes:
-    """``[[..],\\n [..]]`` one row per line, shortest round-trip floats."""
+def _rows(a):
+    """Pieces of ``[[..],\n [..]]``, one row per line, shortest round-trip floats (no big copies)."""
     body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
-    return b"[" + _INDENT + body[1:-1].replace(b"],[", b"]," + _INDENT + b"[") + b"\n      ]"
+    return [b"[" + _INDENT, memoryview(body.replace(b"],[", b"]," + _INDENT + b"["))[1:-1], b"\n      ]"]
 
 
-def _times(a) -> bytes:
+def _times(a):
     body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
-    return b"[" + _INDENT + body[1:-1].replace(b",", b"," + _INDENT) + b"\n      ]"
+    return [b"[" + _INDENT, memoryview(body.replace(b",", b"," + _INDENT))[1:-1], b"\n      ]"]
 
 
 def _scalar(v) -> bytes:
     return orjson.dumps(float(v) + 0.0 if isinstance(v, float) else v)
 
 
-def _track_bytes(track: Track) -> bytes:
-    fields = [b'"name": ' + orjson.dumps(track.name)]
+def _track_pieces(track: Track):
+    """Byte pieces of one track object (joined, they are its text)."""
+    head = [b'"name": ' + orjson.dumps(track.name)]
     if track.joint:
-        fields.append(b'"joint": ' + orjson.dumps(track.joint))
+        head.append(b'"joint": ' + orjson.dumps(track.joint))
     if track.parent:
-        fields.append(b'"parent": ' + orjson.dumps(track.parent))
-    fields += [
-        b'"times": ' + _times(track.times),
-        b'"translation": ' + _rows(track.translation),
-        b'"rotation": ' + _rows(quat_make_continuous(track.rotation)),
-        b'"scale": ' + _rows(track.scale),
-    ]
-    return b"    {\n      " + b",\n      ".join(fields) + b"\n    }"
+        head.append(b'"parent": ' + orjson.dumps(track.parent))
+    out = [b"    {\n      " + b",\n      ".join(head)]
+    for name, pieces in ((b"times", _times(track.times)), (b"translation", _rows(track.translation)),
+                         (b"rotation", _rows(quat_make_continuous(track.rotation))), (b"scale", _rows(track.scale))):
+        out.append(b',\n      "' + name + b'": ')
+        out.extend(pieces)
+    out.append(b"\n    }")
+    return out
 
 
-def dumps_json(animation: Animation, **_ignored) -> bytes:
-    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline)."""
+def _pieces(animation: Animation):
+    """The document as a sequence of byte pieces (bytes or memoryviews)."""
     head = {"format": "keybake", "version": 1,
             "timeCodesPerSecond": animation.time_codes_per_second,
             "framesPerSecond": animation.frames_per_second}
@@ -265,14 +266,26 @@ def dumps_json(animation: Animation, **_ignored) -> bytes:
         if k in animation.metadata:
             head[k] = animation.metadata[k]
     lines = [b'  "' + k.encode() + b'": ' + _scalar(v) for k, v in head.items()]
-    tracks = b",\n".join(_track_bytes(t) for t in animation.tracks)
-    lines.append(b'  "tracks": [\n' + tracks + b"\n  ]" if animation.tracks else b'  "tracks": []')
-    return b"{\n" + b",\n".join(lines) + b"\n}\n"
+    if not animation.tracks:
+        yield b"{\n" + b",\n".join(lines + [b'  "tracks": []']) + b"\n}\n"
+        return
+    yield b"{\n" + b",\n".join(lines + [b'  "tracks": [\n'])
+    for i, track in enumerate(animation.tracks):
+        if i:
+            yield b",\n"
+        yield from _track_pieces(track)
+    yield b"\n  ]\n}\n"
+
+
+def dumps_json(animation: Animation, **_ignored) -> bytes:
+    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline)."""
+    return b"".join(_pieces(animation))
 
 
 def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None, **_ignored) -> None:
     with open(tmp_path, "wb") as f:
-        f.write(dumps_json(animation))
+        for piece in _pieces(animation):  # streamed: no whole-document copy in memory
+            f.write(piece)
 
 
 register(Format(name="json", extensions=(".json",), read=read_json, write=write_json,
