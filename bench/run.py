@@ -55,7 +55,7 @@ SIZES = {
     "small": dict(tracks=60, keys=50, samples=10_001, prims=60, usd_keys=20, frames=200, json_tracks=60,
                   mem_tracks=200, mem_samples=10_001, repeat=3, td=True),
     "full": dict(tracks=300, keys=50, samples=10_001, prims=300, usd_keys=20, frames=1_000, json_tracks=300,
-                 mem_tracks=1_000, mem_samples=10_001, repeat=5, td=True),
+                 mem_tracks=1_000, mem_samples=10_001, repeat=3, td=True),
 }
 
 TARGETS = {

@@ -1,0 +1,24 @@
+"""bench/run.py --size tiny runs, and keybake agrees with every baseline. No timing assertions."""
+from __future__ import annotations
+
+import os
+import sys
+
+BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+
+
+def test_bench_tiny_runs_and_agrees(capsys):
+    sys.path.insert(0, BENCH)
+    try:
+        import run
+    finally:
+        sys.path.remove(BENCH)
+    table, results = run.main(["--size", "tiny", "--only", "interp,json,usd"])
+    out = capsys.readouterr().out
+    assert "| slerp vs scipy Slerp loop |" in out
+    rows = {r["case"]: r for r in table.rows}
+    for case in ("slerp vs scipy Slerp loop", "screw vs pytransform3d sclerp", "json read vs json.load",
+                 "usd .usdc vs Sdf write-only", "usd .usda vs Sdf write-only", "usd .usdc vs TD-style",
+                 "usd .usda vs TD-style"):
+        assert rows[case]["agree"] is not None and rows[case]["agree"] < 1e-9, (case, rows[case]["agree"])
+    assert all(r["keybake"] is None or r["keybake"] > 0 for r in table.rows)
