@@ -51,7 +51,7 @@ def register(fmt: Format) -> Format:
 
 
 def _ensure_registered() -> None:
-    if not FORMATS:
+    if "json" not in FORMATS or "usd" not in FORMATS:  # importing one format module directly registers only it
         from . import json_format  # noqa: F401
         try:
             from . import usd_format  # noqa: F401
