@@ -408,8 +408,9 @@ for t in out.tracks:
         while b.base is not None and isinstance(b.base, np.ndarray):
             b = b.base
         arrays[id(b)] = b.nbytes
-print(json.dumps(dict(samples=n * m, peak=peak - base, retained=cur - base, output=sum(arrays.values()),
-                      maxrss=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)))
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss over exec from the (large) parent
+hwm = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM"))
+print(json.dumps(dict(samples=n * m, peak=peak - base, retained=cur - base, output=sum(arrays.values()), maxrss=hwm)))
 """
 
 
@@ -425,7 +426,7 @@ def case_memory(table, size, results):
         out[method] = r
         table.extra(f"memory {method}: peak / output ({r['samples'] / 1e6:.1f} M samples)", ratio, "≤ 3×",
                     ratio <= 3.0, f"(peak {r['peak'] / 2**20:.0f} MiB, output {r['output'] / 2**20:.0f} MiB, "
-                                  f"max RSS {r['maxrss'] / 2**20:.0f} MiB)")
+                                  f"peak RSS of the process {r['maxrss'] / 2**20:.0f} MiB)")
     results["memory"] = out
 
 

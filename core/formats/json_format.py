@@ -11,7 +11,9 @@ sample per line, shortest round-trip float text, sign-continuous quaternions.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import json
 import os
 from importlib import resources
@@ -197,14 +199,29 @@ def animation_from_dict(doc, label: str = "-") -> Animation:
         raise e.with_context(file=label)
 
 
+@contextlib.contextmanager
+def _gc_paused():
+    """Pause the cyclic GC: parsing creates millions of lists (one per row), each of
+    which would count towards a collection that can find nothing to free; on a
+    3 M-sample file the collections cost as much as the parsing itself."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def loads_json(data: bytes, label: str = "-", **_ignored) -> Animation:
     """Parse keybake JSON bytes; ``label`` names the source in errors."""
-    try:
-        doc = orjson.loads(data)
-    except orjson.JSONDecodeError as e:
-        msg = str(e).split(":")[0]
-        raise KeybakeError(f"invalid JSON: {msg}", file=label, where=f"{e.lineno}:{e.colno}") from None
-    return animation_from_dict(doc, label)
+    with _gc_paused():
+        try:
+            doc = orjson.loads(data)
+        except orjson.JSONDecodeError as e:
+            msg = str(e).split(":")[0]
+            raise KeybakeError(f"invalid JSON: {msg}", file=label, where=f"{e.lineno}:{e.colno}") from None
+        return animation_from_dict(doc, label)
 
 
 def read_json(path: str, *, label: str | None = None, **_ignored) -> Animation:
