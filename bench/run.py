@@ -130,6 +130,7 @@ def interleaved(fns: dict, repeat: int) -> dict:
     last = {}
     for _ in range(repeat):
         for name, fn in fns.items():
+            last.pop(name, None)  # the previous result must not weigh on this run (heap size, GC)
             gc.collect()
             t0 = time.perf_counter()
             last[name] = fn()
@@ -276,6 +277,8 @@ def case_json(table, size, repeat, results, tmp):
     res = interleaved({"keybake": lambda: keybake.save(baked, kpath), "json": std_dump}, repeat)
     table.add("json write vs json.dump", res["keybake"][0], "json.dump of nested lists", res["json"][0], 5.0,
               note=f"({os.path.getsize(kpath) / 2**20:.0f} MiB vs {os.path.getsize(jpath) / 2**20:.0f} MiB)")
+    del doc  # ~1.5 GB of lists at full size: neither reader should run beside it
+    gc.collect()
     res = interleaved({"keybake": lambda: keybake.load(kpath), "json": std_load}, repeat)
     back, plain = res["keybake"][1], res["json"][1]
     agree = 0.0
