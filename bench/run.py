@@ -52,8 +52,8 @@ SIZES = {
     #        slerp/screw tracks, keys, samples; usd prims, keys, frames; json tracks; memory tracks x samples
     "tiny": dict(tracks=4, keys=12, samples=201, prims=4, usd_keys=6, frames=40, json_tracks=4,
                  mem_tracks=10, mem_samples=2_001, repeat=1, td=True),
-    "small": dict(tracks=60, keys=50, samples=10_001, prims=60, usd_keys=20, frames=200, json_tracks=60,
-                  mem_tracks=200, mem_samples=10_001, repeat=3, td=True),
+    "small": dict(tracks=30, keys=50, samples=10_001, prims=30, usd_keys=20, frames=200, json_tracks=30,
+                  mem_tracks=100, mem_samples=10_001, repeat=3, td=True),
     "full": dict(tracks=300, keys=50, samples=10_001, prims=300, usd_keys=20, frames=1_000, json_tracks=300,
                  mem_tracks=1_000, mem_samples=10_001, repeat=3, td=True),
 }
