@@ -207,5 +207,5 @@ def get_method(name: str) -> Callable:
     try:
         return METHODS[name]
     except KeyError:
-        raise KeybakeError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}") from None
+        raise KeybakeError(f"expected one of {', '.join(METHODS)}, got {name!r}", where="--method") from None
 

@@ -22,12 +22,14 @@ CHUNK_SAMPLES = 1 << 18
 
 def _step(animation: Animation, fps, step) -> float | None:
     if fps is not None and step is not None:
-        raise KeybakeError("--fps and --step are exclusive; expected at most one of them")
+        raise KeybakeError("expected at most one of --fps and --step, got both", where="--fps/--step")
     if step is not None:
-        return float(step)
+        return float(step)  # checked (positive, finite) by sample_times
+    fps_given = fps is not None
     fps = animation.frames_per_second if fps is None else float(fps)
     if not (np.isfinite(fps) and fps > 0):
-        raise KeybakeError(f"fps: expected a positive number, got {fps:g}")
+        raise KeybakeError(f"expected a positive number, got {fps:g}",
+                           where="--fps" if fps_given else "framesPerSecond")
     return animation.time_codes_per_second / fps
 
 
@@ -115,7 +117,7 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         timing and metadata of the source kept.
     """
     if times is not None and (fps is not None or step is not None):
-        raise KeybakeError("--times excludes --fps and --step; expected only one way to give samples")
+        raise KeybakeError("expected only one of --times, --fps and --step, got more", where="--times")
     get_method(method)
     start, end = _range(animation, start, end)
     delta = None if times is not None else _step(animation, fps, step)
@@ -123,7 +125,7 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     samples = sample_times(start=start, end=end, step=delta, times=times, key_times=key_times,
                            tracks=len(animation.tracks), max_samples=max_samples)
     if samples.size == 0:
-        raise KeybakeError(f"no sample time inside [{start:g}, {end:g}]; expected at least one")
+        raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", where="--times")
     tracks = animation.tracks
     t, r, s, e = evaluate(tracks, samples, method=method, extrapolate=extrapolate)
     baked = tuple(

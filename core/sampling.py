@@ -19,14 +19,14 @@ BYTES_PER_SAMPLE = 8 * (3 + 4 + 3 + 1)
 def _positive(name: str, value) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0):
-        raise KeybakeError(f"{name}: expected a positive number, got {value:g}")
+        raise KeybakeError(f"expected a positive number, got {value:g}", where=f"--{name}")
     return value
 
 
 def _finite(name: str, value) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise KeybakeError(f"{name}: expected a finite number, got {value:g}")
+        raise KeybakeError(f"expected a finite number, got {value:g}", where=f"--{name}")
     return value
 
 
@@ -59,20 +59,24 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     start = _finite("start", start)
     end = _finite("end", end)
     if end < start:
-        raise KeybakeError(f"end: expected end >= start, got end {end:g} < start {start:g}")
+        raise KeybakeError(f"expected an end >= the start ({start:g}), got {end:g}", where="--end")
     if times is not None:
         out = np.asarray(times, dtype=np.float64).reshape(-1)
         if out.size == 0 or not np.all(np.isfinite(out)):
-            raise KeybakeError("times: expected a non-empty list of finite numbers")
+            raise KeybakeError("expected a non-empty list of finite numbers", where="--times")
         bad = np.flatnonzero(np.diff(out) <= 0)
         if bad.size:
             i = int(bad[0])
-            raise KeybakeError(f"times[{i + 1}]: expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g}")
+            raise KeybakeError(f"expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g} "
+                               f"(item {i + 1})", where="--times")
         out = out[(out >= start) & (out <= end)]
     else:
         step = _positive("step", step)
-        count = math.floor((end - start) / step + 1e-9) + 1
-        _guard(count, tracks, max_samples)
+        # decide on the count in floating point first: a huge range or a tiny
+        # step must be refused here, before any array exists
+        span = (end - start) / step + 1e-9
+        _guard(span + 1.0, tracks, max_samples)
+        count = math.floor(span) + 1
         out = start + np.arange(count, dtype=np.float64) * step
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
@@ -81,13 +85,27 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     return out
 
 
-def _guard(count: int, tracks: int, max_samples: int) -> None:
-    total = count * max(tracks, 1)
-    if total > max_samples:
+def _count(n) -> str:
+    return f"{int(n)}" if n < 1e18 else f"{n:.3g}"
+
+
+def _guard(count, tracks: int, max_samples: int) -> None:
+    """Refuse when ``count`` samples x ``tracks`` exceeds ``max_samples``.
+
+    ``count`` may be a float (even inf): it is checked before it is used to
+    size any array.
+    """
+    if isinstance(max_samples, bool) or not isinstance(max_samples, (int, float, np.integer)) or not max_samples >= 1:
+        raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", where="--max-samples")
+    tracks = max(int(tracks), 1)
+    total = float(count) * tracks
+    if not total <= max_samples:  # also catches inf / nan
         gib = total * BYTES_PER_SAMPLE / 2**30
         raise KeybakeError(
-            f"{count} samples x {max(tracks, 1)} tracks = {total} samples (~{gib:.1f} GiB) "
-            f"exceeds the limit of {max_samples}; expected fewer (raise it with --max-samples)"
+            f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples (~{gib:.3g} GiB) "
+            f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
+            f"lower --fps, or raise the limit with --max-samples)",
+            where="--max-samples",
         )
 
 
@@ -104,7 +122,7 @@ def extrapolate_times(t, first: float, last: float, mode: str = "hold") -> np.nd
         then backwards.  Times inside the range are never changed.
     """
     if mode not in EXTRAPOLATIONS:
-        raise KeybakeError(f"extrapolate: unknown mode {mode!r}; expected one of {', '.join(EXTRAPOLATIONS)}")
+        raise KeybakeError(f"expected one of {', '.join(EXTRAPOLATIONS)}, got {mode!r}", where="--extrapolate")
     t = np.asarray(t, dtype=np.float64)
     period = last - first
     if mode == "hold" or period <= 0:
