@@ -8,7 +8,7 @@ import click
 import keybake
 
 from .commands import convert, diff, inspect_cmd, resample
-from .session import EXIT_ERROR
+from .session import EXIT_BROKEN_PIPE, EXIT_ERROR, EXIT_INTERRUPTED, fail, silence_stdout
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -25,22 +25,58 @@ for command in (resample, convert, inspect_cmd, diff):
     cli.add_command(command)
 
 
+def _flag(param) -> str:
+    """An option as users type it (its longest spelling), or an argument's metavar."""
+    if isinstance(param, click.Option):
+        return max(param.opts, key=len)
+    return param.human_readable_name if param is not None else ""
+
+
+def _bad_parameter(e: click.BadParameter) -> str:
+    """``--method: expected one of slerp, …, got 'foo'`` from click's wording."""
+    where = _flag(e.param) or (e.param_hint if isinstance(e.param_hint, str) else "")
+    what = " ".join(str(e.message).split())
+    ptype = getattr(e.param, "type", None)
+    if isinstance(ptype, click.Choice) and " is not one of " in what:
+        got = what.split(" is not one of ")[0]
+        what = f"expected one of {', '.join(map(str, ptype.choices))}, got {got}"
+    elif isinstance(ptype, (click.types.FloatParamType, click.types.IntParamType)) and " is not a valid " in what:
+        got, kind = what.split(" is not a valid ")
+        what = f"expected {'a number' if kind.startswith('float') else 'a whole number'}, got {got}"
+    return f"{where}: {what}" if where else what
+
+
 def main(argv=None):
-    """Console entry point: usage errors become one ``keybake: error:`` line, exit 2."""
+    """Console entry point: every refusal is one ``keybake: error:`` line.
+
+    Exit status: 0 success, 1 ``diff`` found a difference, 2 the job could not
+    be done, 130 interrupted (Ctrl-C), 141 stdout closed early (``| head``).
+    """
     try:
         rv = cli.main(args=argv, prog_name="keybake", standalone_mode=False)
     except click.exceptions.Exit as e:
         sys.exit(e.exit_code)
-    except click.Abort:
-        click.echo("keybake: error: aborted", err=True)
-        sys.exit(EXIT_ERROR)
+    except click.Abort as e:  # click turns Ctrl-C outside a session into Abort
+        if isinstance(e.__context__, KeyboardInterrupt):
+            fail("interrupted", EXIT_INTERRUPTED)
+        fail("aborted")
+    except click.BadParameter as e:
+        fail(f"{_bad_parameter(e)} (see {e.ctx.command_path if e.ctx else 'keybake'} --help)")
     except click.UsageError as e:
         where = e.ctx.command_path if e.ctx else "keybake"
-        click.echo(f"keybake: error: {where}: {' '.join(e.format_message().split())} (see --help)", err=True)
-        sys.exit(EXIT_ERROR)
+        fail(f"{where}: {e.format_message()} (see --help)")
     except click.ClickException as e:
-        click.echo(f"keybake: error: {' '.join(e.format_message().split())}", err=True)
-        sys.exit(EXIT_ERROR)
+        fail(e.format_message())
+    except KeyboardInterrupt:
+        fail("interrupted", EXIT_INTERRUPTED)
+    except BrokenPipeError:
+        silence_stdout()
+        sys.exit(EXIT_BROKEN_PIPE)
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        silence_stdout()
+        sys.exit(EXIT_BROKEN_PIPE)
     sys.exit(rv or 0)
 
 

@@ -8,6 +8,8 @@ exit status 2, and tracebacks appear only with ``--debug``.
 from __future__ import annotations
 
 import contextlib
+import errno
+import os
 import signal
 import sys
 import warnings
@@ -19,6 +21,8 @@ from keybake.errors import KeybakeError, KeybakeWarning
 
 EXIT_DIFFERENT = 1
 EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report Ctrl-C
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as shells report a reader that went away
 
 
 class Session:
@@ -56,7 +60,14 @@ def _terminate(signum, frame):  # let atomic writers clean up on SIGTERM
 
 @contextlib.contextmanager
 def session(quiet=False, debug=False, strict=False, **_):
-    """Run a command body; map library errors to exit codes."""
+    """Run a command body; map library errors to exit codes.
+
+    KeybakeError (and a warning under ``--strict``) -> one line, exit 2;
+    Ctrl-C -> one line, exit 130; a closed stdout (``| head``) -> silent,
+    exit 141; an OSError or any other unexpected exception -> one line,
+    exit 2.  ``--debug`` re-raises instead, with the traceback.  Temporary
+    output files are removed by the writers' own cleanup before we get here.
+    """
     s = Session(quiet, debug, strict)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
@@ -64,19 +75,55 @@ def session(quiet=False, debug=False, strict=False, **_):
             warnings.simplefilter("error" if strict else "always", KeybakeWarning)
             warnings.showwarning = _on_warning(s)
             yield s
-    except (KeybakeError, KeybakeWarning) as e:
+    except KeybakeError as e:
         if debug:
             raise
-        prefix = "" if isinstance(e, KeybakeError) else "(--strict) "
-        click.echo(f"keybake: error: {prefix}{_one_line(str(e))}", err=True)
-        sys.exit(EXIT_ERROR)
+        fail(str(e))
+    except KeybakeWarning as e:
+        if debug:
+            raise
+        fail(f"{e} (a warning; --strict makes warnings errors)")
+    except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
+        raise  # usage errors: cli/main.py words them
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        fail("interrupted", EXIT_INTERRUPTED)
+    except BrokenPipeError:
+        silence_stdout()
+        sys.exit(EXIT_BROKEN_PIPE)
     except MemoryError:
         if debug:
             raise
-        click.echo("keybake: error: out of memory; expected a smaller job (lower --max-samples or split the input)", err=True)
-        sys.exit(EXIT_ERROR)
+        fail("out of memory; expected a smaller job (lower --max-samples or split the input)")
+    except OSError as e:
+        if debug:
+            raise
+        if e.errno == errno.EPIPE:
+            silence_stdout()
+            sys.exit(EXIT_BROKEN_PIPE)
+        name = e.filename if e.filename is not None else "-"
+        fail(f"{name}: {e.strerror or e}")
+    except Exception as e:  # a bug: still one line, but say so
+        if debug:
+            raise
+        fail(f"internal error: {type(e).__name__}: {e}; this is a bug in keybake, "
+             f"rerun with --debug for a traceback and report it")
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def fail(text: str, code: int = EXIT_ERROR):
+    """Print one ``keybake: error:`` line and exit with ``code``."""
+    click.echo(f"keybake: error: {_one_line(text)}", err=True)
+    sys.exit(code)
+
+
+def silence_stdout() -> None:
+    """After EPIPE: point stdout at /dev/null so the exit flush cannot fail."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
 
 
 def _one_line(text: str) -> str:

@@ -54,13 +54,28 @@ class KeybakeWarning(UserWarning):
         self.file = file
         self.where = where
 
+    def with_context(self, *, file: str | None = None, where: str | None = None) -> "KeybakeWarning":
+        """Fill in FILE / WHERE if not already known, and return self."""
+        if self.file is None:
+            self.file = file
+        if self.where is None:
+            self.where = where
+        return self
+
     def __str__(self) -> str:
         return ": ".join(p for p in (self.file, self.where, self.what) if p)
 
 
-def warn(what: str, *, file: str | None = None, where: str | None = None) -> None:
-    """Issue a :class:`KeybakeWarning` (an error under ``--strict``)."""
-    warnings.warn(KeybakeWarning(what, file=file, where=where), stacklevel=2)
+def warn(what: str, *, file: str | None = None, where: str | None = None, pointer: str | None = None) -> None:
+    """Issue a :class:`KeybakeWarning` (an error under ``--strict``).
+
+    ``pointer`` (e.g. ``"rotation/3"``) lets a reader with JSON pointers
+    relocate the warning onto the value it came from.
+    """
+    w = KeybakeWarning(what, file=file, where=where)
+    if pointer is not None:
+        w.pointer = pointer
+    warnings.warn(w, stacklevel=2)
 
 
 class located:

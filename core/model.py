@@ -133,7 +133,8 @@ class Track:
         if np.any(off):
             i = _first(off)
             warn(f"rotation[{i}]: non-unit quaternion (length {norm[i]:.9g}) normalised"
-                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label)
+                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label,
+                 pointer=f"rotation/{i}")
             rot = self.rotation / norm[:, None]
             rot.setflags(write=False)
             object.__setattr__(self, "rotation", rot)

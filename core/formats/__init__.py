@@ -9,8 +9,11 @@ an existing output untouched and no partial file.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
+import shutil
+import stat
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -153,8 +156,32 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
             fmt.write(animation, path, final_path=path, **options)
             with open(path, "rb") as f:
                 data = f.read()
-    stream.write(data)
-    stream.flush()
+    try:
+        _write_all(stream, data)
+        stream.flush()
+    except BrokenPipeError:
+        raise  # the reader went away (``| head``): the CLI exits quietly
+    except OSError as e:
+        raise _oserror(e, _label(path_or_file)) from None
+
+
+def _oserror(e: OSError, path: str, doing: str = "cannot write") -> KeybakeError:
+    reason = e.strerror or str(e)
+    if e.errno == errno.ENOSPC:
+        reason += " (disk full)"
+    return KeybakeError(f"{doing}: {reason}", file=path)
+
+
+def _write_all(stream, data: bytes) -> None:
+    """Write all of ``data``: a pipe may take a large write only in part."""
+    view = memoryview(data)
+    while view:
+        n = stream.write(view)
+        if n is None:  # an unbuffered/text-like stream that does not report
+            return
+        if n <= 0:
+            raise BrokenPipeError(errno.EPIPE, "the reader took no more data")
+        view = view[n:]
 
 
 @contextlib.contextmanager
@@ -162,19 +189,49 @@ def atomic_output(final_path: str):
     """Yield a temporary path beside ``final_path``; rename it over on success.
 
     The temporary name keeps the extension (USD picks its file format by
-    extension).  On any exception, KeyboardInterrupt included, the temporary
-    file is removed and ``final_path`` is left as it was.
+    extension).  On any exception, KeyboardInterrupt and SystemExit (SIGTERM)
+    included, the temporary file is removed and ``final_path`` is left as it
+    was.  An OSError (disk full, permission denied) becomes a
+    :class:`KeybakeError` naming ``final_path``.
+
+    A symlink destination is followed (the link is kept, its target
+    replaced).  A destination that exists but is not a regular file (a FIFO,
+    ``/dev/stdout``, a character device) cannot be replaced atomically: the
+    complete output is first written to a temporary file elsewhere, then
+    copied into it.
     """
-    folder = os.path.dirname(os.path.abspath(final_path))
+    label = final_path
+    try:
+        mode = os.stat(final_path).st_mode  # follows symlinks (/dev/stdout -> /proc/self/fd/1)
+    except OSError:
+        mode = None
+    if mode is not None and not stat.S_ISDIR(mode) and not stat.S_ISREG(mode):
+        ext = os.path.splitext(final_path)[1]
+        with tempfile.TemporaryDirectory(prefix="keybake-") as tmpdir:
+            tmp = os.path.join(tmpdir, "output" + ext)
+            try:
+                yield tmp
+                with open(tmp, "rb") as src, open(final_path, "wb") as dst:
+                    shutil.copyfileobj(src, dst)
+            except BrokenPipeError:
+                raise
+            except OSError as e:
+                raise _oserror(e, label) from None
+        return
+    final_path = os.path.realpath(final_path)
+    folder = os.path.dirname(final_path)
     if not os.path.isdir(folder):
-        raise KeybakeError("output folder does not exist", file=final_path)
+        raise KeybakeError("output folder does not exist", file=label)
     if not os.access(folder, os.W_OK):
-        raise KeybakeError("permission denied: the output folder is not writable", file=final_path)
+        raise KeybakeError("permission denied: the output folder is not writable", file=label)
     if os.path.isdir(final_path):
-        raise KeybakeError("is a directory, expected a file path", file=final_path)
+        raise KeybakeError("is a directory, expected a file path", file=label)
     base, ext = os.path.splitext(os.path.basename(final_path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
-    os.close(fd)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
+        os.close(fd)
+    except OSError as e:
+        raise _oserror(e, label, "cannot create a file in the output folder") from None
     try:
         yield tmp
         with open(tmp, "rb+") as f:
@@ -187,7 +244,9 @@ def atomic_output(final_path: str):
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, final_path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.remove(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
+            raise _oserror(exc, label) from None
         raise

@@ -14,12 +14,14 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
+import warnings
 from importlib import resources
 
 import numpy as np
 import orjson
 
-from ..errors import KeybakeError, warn
+from ..errors import KeybakeError, KeybakeWarning, warn
 from ..euler import quat_from_euler
 from ..matrix import trs_from_matrix
 from ..model import Animation, Track
@@ -140,7 +142,8 @@ def _rotation(raw: dict, ptr: str, n: int, label: str):
         try:
             t, q, s, sheared = trs_from_matrix(m)
         except KeybakeError as e:
-            raise KeybakeError(e.what, where=f"{ptr}/matrix/{e.where.split()[-1]}") from None
+            what = e.what[len("matrix: "):] if e.what.startswith("matrix: ") else e.what
+            raise KeybakeError(what, where=f"{ptr}/matrix/{e.where.split()[-1]}") from None
         if sheared.any():
             i = int(np.flatnonzero(sheared)[0])
             warn(f"shear dropped from {int(sheared.sum())} matrix key(s)", where=f"{ptr}/matrix/{i}")
@@ -156,23 +159,46 @@ def _track(raw: dict, i: int) -> Track:
     rotation, extra = _rotation(raw, ptr, len(times), raw["name"])
     channels = {ch: _numbers(raw[ch], f"{ptr}/{ch}", "#/$defs/rows3", (3,)) for ch in ("translation", "scale") if ch in raw}
     channels.update({k: v for k, v in extra.items() if k in ("translation", "scale")})
-    try:
-        return Track(
-            name=raw["name"], joint=raw.get("joint"), parent=raw.get("parent"), times=times,
-            rotation=rotation, euler=extra.get("euler"), euler_order=extra.get("euler_order"),
-            source=extra.get("source", "quaternion"), **channels,
-        )
-    except KeybakeError as e:
+    def locate(e):
+        """Point an error or warning from the model at the JSON value."""
         sub = getattr(e, "pointer", None)
         if sub and sub.startswith("rotation") and "euler" in raw:
             sub = "euler/degrees" + sub[len("rotation"):]
         e.where = f"{ptr}/{sub}" if sub else ptr
         e.what = e.what.split(": ", 1)[-1] if sub else e.what
-        raise
+        return e
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            track = Track(
+                name=raw["name"], joint=raw.get("joint"), parent=raw.get("parent"), times=times,
+                rotation=rotation, euler=extra.get("euler"), euler_order=extra.get("euler_order"),
+                source=extra.get("source", "quaternion"), **channels,
+            )
+    except (KeybakeError, KeybakeWarning) as e:  # a warning is raised under --strict
+        raise locate(e)
+    for w in caught:
+        if isinstance(w.message, KeybakeWarning):
+            w.message = locate(w.message)
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return track
 
 
 def animation_from_dict(doc, label: str = "-") -> Animation:
     """Build an :class:`Animation` from a parsed keybake JSON document."""
+    with warnings.catch_warnings(record=True) as caught:
+        try:
+            anim = _animation_from_dict(doc, label)
+        except KeybakeWarning as e:  # --strict
+            raise e.with_context(file=label)
+    for w in caught:  # re-issue, naming the file
+        if isinstance(w.message, KeybakeWarning):
+            w.message.with_context(file=label)
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return anim
+
+
+def _animation_from_dict(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", where="/")
@@ -202,9 +228,30 @@ def loads_json(data: bytes, label: str = "-", **_ignored) -> Animation:
     try:
         doc = orjson.loads(data)
     except orjson.JSONDecodeError as e:
-        msg = str(e).split(":")[0]
-        raise KeybakeError(f"invalid JSON: {msg}", file=label, where=f"{e.lineno}:{e.colno}") from None
+        signed = isinstance(e.doc, str) and 0 < e.pos <= len(e.doc) and e.doc[e.pos - 1] == "-" and e.colno > 1
+        raise KeybakeError(_syntax_message(e), file=label, where=f"{e.lineno}:{e.colno - signed}") from None
     return animation_from_dict(doc, label)
+
+
+_NON_FINITE = re.compile(r"-?(NaN|nan|Infinity|infinity|inf|Inf)\b")
+_NUMBER = re.compile(r"-?\d[\d.eE+-]*")
+
+
+def _syntax_message(e) -> str:
+    """orjson's reason, reworded for the non-finite numbers people do write."""
+    msg = str(e).split(": line ")[0]
+    doc = e.doc if isinstance(e.doc, str) else ""
+    pos = e.pos - 1 if 0 < e.pos <= len(doc) and doc[e.pos - 1] == "-" else e.pos  # -Infinity
+    token = _NON_FINITE.match(doc, pos) if doc else None
+    if token:
+        return f"expected a finite number, got {token.group(0)} (JSON has no NaN or Infinity)"
+    if "infinity when parsed" in msg:
+        number = _NUMBER.match(doc, pos)
+        got = number.group(0)[:40] if number else "a number"
+        return f"expected a finite number, got {got} (too large for a double)"
+    if "zero-length" in msg:
+        return "expected a JSON document, got an empty file"
+    return f"invalid JSON: {msg}"
 
 
 def read_json(path: str, *, label: str | None = None, **_ignored) -> Animation:
