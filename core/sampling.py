@@ -75,8 +75,8 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         # decide on the count in floating point first: a huge range or a tiny
         # step must be refused here, before any array exists
         span = (end - start) / step + 1e-9
-        _guard(span + 1.0, tracks, max_samples)
-        count = math.floor(span) + 1
+        count = math.floor(span) + 1 if math.isfinite(span) else math.inf  # an int, however large
+        _guard(count, tracks, max_samples)
         out = start + np.arange(count, dtype=np.float64) * step
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
@@ -85,7 +85,17 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     return out
 
 
+def _size(nbytes: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if nbytes < 1024 or unit == "PiB":
+            break
+        nbytes /= 1024
+    return f"{nbytes:.3g} {unit}"
+
+
 def _count(n) -> str:
+    if not math.isfinite(n):
+        return "more than 1e308"
     return f"{int(n)}" if n < 1e18 else f"{n:.3g}"
 
 
@@ -98,11 +108,11 @@ def _guard(count, tracks: int, max_samples: int) -> None:
     if isinstance(max_samples, bool) or not isinstance(max_samples, (int, float, np.integer)) or not max_samples >= 1:
         raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", where="--max-samples")
     tracks = max(int(tracks), 1)
-    total = float(count) * tracks
+    total = count * tracks
     if not total <= max_samples:  # also catches inf / nan
-        gib = total * BYTES_PER_SAMPLE / 2**30
         raise KeybakeError(
-            f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples (~{gib:.3g} GiB) "
+            f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples "
+            f"{f'(~{_size(total * BYTES_PER_SAMPLE)} of output arrays) ' if math.isfinite(total) else ''}"
             f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
             f"lower --fps, or raise the limit with --max-samples)",
             where="--max-samples",
