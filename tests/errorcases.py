@@ -99,13 +99,17 @@ def error_line(result: Result) -> str:
     return lines[0]
 
 
-def assert_one_error(result: Result, *pieces: str, code: int = 2) -> str:
-    """Exit ``code``, one ``keybake: error:`` line containing every piece."""
+def assert_one_error(result: Result, *pieces: str, code: int = 2, internal_ok: bool = False) -> str:
+    """Exit ``code``, one ``keybake: error:`` line containing every piece.
+
+    A line reporting an internal error (a bug caught by the last-resort
+    handler) fails unless ``internal_ok``.
+    """
     assert "Traceback" not in result.stderr, result.stderr
     assert result.code == code, f"exit {result.code}, expected {code}; stderr:\n{result.stderr}"
     line = error_line(result)
     assert line.startswith("keybake: error: "), line
-    assert "internal error" not in line, line
+    assert internal_ok or "internal error" not in line, line
     for piece in pieces:
         assert piece in line, f"{piece!r} not in {line!r}"
     return line
