@@ -155,7 +155,9 @@ class Track:
         """A copy carrying new keys (identity, parent and order kept)."""
         return dataclasses.replace(
             self, times=times, translation=translation, rotation=rotation, scale=scale,
-            euler=euler, euler_order=self.euler_order if euler is not None else None,
+            # angles derived from quaternions (no authored order) are XYZ, as
+            # keybake.interpolate derives them
+            euler=euler, euler_order=(self.euler_order or "XYZ") if euler is not None else None,
         )
 
 
