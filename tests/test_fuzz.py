@@ -1,0 +1,305 @@
+"""Fuzzing the loader and ``keybake resample`` with hypothesis (issue 4).
+
+Random keybake JSON documents — valid ones built by a strategy, and ones
+mutated from valid ones (keys dropped, types changed, NaN-like strings and
+tokens inserted, bytes truncated, times shuffled or near-duplicated, numbers
+replaced by 1e300 / 1e-300, antipodal quaternions) — go through
+``keybake.formats.json_format.loads_json`` and ``keybake.resample``, and
+through ``keybake resample - -o -`` in-process.  Every run either succeeds
+with finite, unit-norm, sign-continuous output, or fails with KeybakeError
+(CLI: exit 2 and exactly one ``keybake: error:`` line); nothing else may
+escape, and finite keys never produce NaN or Inf.
+
+The normal suite runs a bounded number of examples per test (200).  Run
+longer with, e.g.::
+
+    KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
+
+Examples found by long runs are kept below as explicit regression tests.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, example, given, settings
+from hypothesis import strategies as st
+
+import keybake
+from keybake.errors import KeybakeError, KeybakeWarning
+from keybake.formats.json_format import dumps_json, loads_json
+
+try:
+    from errorcases import GOOD, doc_bytes, run_cli
+except ImportError:  # pragma: no cover
+    from .errorcases import GOOD, doc_bytes, run_cli
+
+EXAMPLES = int(os.environ.get("KEYBAKE_FUZZ_EXAMPLES", "200"))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.filter_too_much, HealthCheck.large_base_example])
+#: Keeps every fuzzed bake small (and exercises the guard).
+MAX_SAMPLES = 20_000
+METHODS = list(keybake.interpolate.METHODS)
+
+# -- strategies -----------------------------------------------------------------
+
+extreme = st.sampled_from([1e300, -1e300, 1e-300, -1e-300, 5e-324, 1.7976931348623157e308, -0.0, 1e15, 1e-15])
+moderate = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+wide = st.floats(allow_nan=False, allow_infinity=False, width=64)
+number = st.one_of(moderate, moderate, moderate, extreme, wide)
+nonzero = number.filter(lambda x: x != 0)
+
+
+@st.composite
+def key_times(draw):
+    n = draw(st.integers(1, 6))
+    start = draw(st.one_of(moderate, extreme, st.integers(-100, 100).map(float)))
+    times = [start]
+    for _ in range(n - 1):
+        kind = draw(st.sampled_from(["step", "step", "ulp", "tiny", "huge"]))
+        t = times[-1]
+        if kind == "step":
+            nxt = t + draw(st.floats(0.01, 50))
+        elif kind == "ulp":
+            nxt = math.nextafter(t, math.inf)
+        elif kind == "tiny":
+            nxt = t + abs(t) * 1e-12 + 1e-300
+        else:
+            nxt = t + draw(st.floats(1e6, 1e300))
+        if not math.isfinite(nxt) or nxt <= t:
+            break
+        times.append(float(nxt))
+    return times
+
+
+@st.composite
+def quaternions(draw, n):
+    rows = []
+    for i in range(n):
+        kind = draw(st.sampled_from(["random", "random", "unit", "antipodal", "same", "identity"]))
+        if kind == "antipodal" and rows:
+            rows.append([-x for x in rows[-1]])
+        elif kind == "same" and rows:
+            rows.append(list(rows[-1]))
+        elif kind == "identity":
+            rows.append([1.0, 0.0, 0.0, 0.0])
+        else:
+            v = draw(st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4))
+            if kind == "unit":
+                norm = math.sqrt(sum(x * x for x in v))
+                assume(norm > 1e-6)
+                v = [x / norm for x in v]
+            rows.append(v)
+    return rows
+
+
+def rows_of(n, width, element=number):
+    row = st.lists(element, min_size=width, max_size=width)
+    return st.one_of(st.lists(row, min_size=n, max_size=n), st.lists(row, min_size=1, max_size=1))
+
+
+@st.composite
+def tracks(draw, name):
+    times = draw(key_times())
+    n = len(times)
+    track = {"name": name, "times": times}
+    if draw(st.booleans()):
+        track["translation"] = draw(rows_of(n, 3))
+    form = draw(st.sampled_from(["rotation", "rotation", "rotation", "euler", "axisAngle", "matrix", "none"]))
+    if form == "rotation":
+        track["rotation"] = draw(quaternions(n))
+    elif form == "euler":
+        track["euler"] = {"order": draw(st.sampled_from(list(keybake.EULER_ORDERS))),
+                          "degrees": draw(rows_of(n, 3, st.one_of(moderate, st.floats(-1e5, 1e5))))}
+    elif form == "axisAngle":
+        track["axisAngle"] = draw(rows_of(n, 4, moderate))
+    elif form == "matrix":
+        track.pop("translation", None)
+        mats = []
+        for _ in range(n):
+            m = draw(st.lists(st.lists(moderate, min_size=4, max_size=4), min_size=3, max_size=3))
+            mats.append(m + [[0, 0, 0, 1]])
+        track["matrix"] = mats
+    if form != "matrix" and draw(st.booleans()):
+        track["scale"] = draw(rows_of(n, 3, st.one_of(st.floats(0.01, 100), nonzero)))
+    return track
+
+
+@st.composite
+def documents(draw):
+    count = draw(st.integers(1, 3))
+    doc = {"format": "keybake", "version": 1}
+    if draw(st.booleans()):
+        doc["timeCodesPerSecond"] = draw(st.sampled_from([24, 30, 1, 1e-6, 1e6, 23.976]))
+    if draw(st.booleans()):
+        doc["framesPerSecond"] = draw(st.sampled_from([24, 60, 0.5, 1000]))
+    doc["tracks"] = [draw(tracks(f"/World/T{i}")) for i in range(count)]
+    if draw(st.booleans()):
+        first = min(t["times"][0] for t in doc["tracks"])
+        doc["startTimeCode"] = first
+        doc["endTimeCode"] = first + draw(st.sampled_from([0, 1, 24, 100]))
+    return doc
+
+
+# -- mutations ---------------------------------------------------------------------
+
+JUNK = st.sampled_from(["NaN", "Infinity", "-Infinity", "nan", "", "1e999", None, True, [], {}, [[]], "0x10", 1e300,
+                        -1e300, 1e-300, -0.0, 2**64, -(2**63), [1, 2], {"a": 1}])
+
+
+def _paths(value, prefix=()):
+    yield prefix
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _paths(v, prefix + (i,))
+
+
+def _get(doc, path):
+    for p in path:
+        doc = doc[p]
+    return doc
+
+
+@st.composite
+def mutated(draw):
+    """(bytes, description) of a document changed in one to three ways."""
+    doc = draw(documents())
+    for _ in range(draw(st.integers(1, 3))):
+        paths = [p for p in _paths(doc) if p]
+        path = draw(st.sampled_from(paths))
+        parent, key = _get(doc, path[:-1]), path[-1]
+        op = draw(st.sampled_from(["drop", "junk", "junk", "shuffle", "duplicate", "extreme", "antipodal"]))
+        if op == "drop":
+            del parent[key]
+        elif op == "junk":
+            parent[key] = draw(JUNK)
+        elif op == "shuffle" and isinstance(parent[key], list):
+            parent[key] = draw(st.permutations(parent[key]))
+        elif op == "duplicate" and isinstance(parent[key], list) and parent[key]:
+            parent[key] = parent[key] + parent[key][-1:]
+        elif op == "extreme" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
+            parent[key] = draw(extreme)
+        elif op == "antipodal" and isinstance(parent[key], list) and all(isinstance(x, (int, float)) for x in parent[key]):
+            parent[key] = [-x for x in parent[key]]
+    data = json.dumps(doc, indent=draw(st.sampled_from([None, 1]))).encode()
+    text_op = draw(st.sampled_from(["none", "none", "truncate", "nan-token", "garbage"]))
+    if text_op == "truncate":
+        data = data[: draw(st.integers(0, max(len(data) - 1, 0)))]
+    elif text_op == "nan-token" and b"1.0" in data:
+        data = data.replace(b"1.0", draw(st.sampled_from([b"NaN", b"Infinity", b"-Infinity", b"1e999"])), 1)
+    elif text_op == "garbage":
+        at = draw(st.integers(0, len(data)))
+        data = data[:at] + draw(st.binary(min_size=1, max_size=4)) + data[at:]
+    return data
+
+
+# -- checks ------------------------------------------------------------------------
+
+def check_animation(anim, *, baked: bool):
+    for t in anim.tracks:
+        for name in ("times", "translation", "rotation", "scale"):
+            a = getattr(t, name)
+            assert np.all(np.isfinite(a)), f"{t.label} {name} not finite: {a}"
+        assert np.all(np.diff(t.times) > 0)
+        norm = np.linalg.norm(t.rotation, axis=1)
+        assert np.allclose(norm, 1.0, atol=1e-9), f"{t.label}: non-unit rotation {norm}"
+        if baked and len(t.rotation) > 1:
+            dots = np.einsum("ij,ij->i", t.rotation[:-1], t.rotation[1:])
+            assert np.all(dots >= -1e-12), f"{t.label}: sign flip in output {dots.min()}"
+
+
+def load_and_bake(data: bytes, method: str, fps=None):
+    """Load then resample; returns None if keybake refused (KeybakeError)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KeybakeWarning)
+        try:
+            anim = loads_json(data, "fuzz.json")
+        except KeybakeError as e:
+            assert e.file == "fuzz.json" and e.what
+            return None
+        check_animation(anim, baked=False)
+        try:
+            baked = keybake.resample(anim, method=method, fps=fps, max_samples=MAX_SAMPLES)
+        except KeybakeError as e:
+            assert e.what
+            return None
+    check_animation(baked, baked=True)
+    again = loads_json(dumps_json(baked), "again.json")  # what we write, we read
+    assert len(again.tracks) == len(baked.tracks)
+    return baked
+
+
+# -- library -----------------------------------------------------------------------
+
+@FUZZ
+@given(doc=documents(), method=st.sampled_from(METHODS), fps=st.sampled_from([None, 24, 7.5, 1000]))
+def test_fuzz_valid_documents(doc, method, fps):
+    load_and_bake(doc_bytes(doc), method, fps)
+
+
+@FUZZ
+@given(data=mutated(), method=st.sampled_from(METHODS))
+def test_fuzz_mutated_documents(data, method):
+    load_and_bake(data, method)
+
+
+@FUZZ
+@given(data=st.one_of(st.binary(max_size=200), st.text(max_size=200).map(str.encode)))
+def test_fuzz_arbitrary_bytes(data):
+    with pytest.raises(KeybakeError):
+        loads_json(data, "junk.json")  # nothing short and random is a keybake document
+
+
+# -- the command line ----------------------------------------------------------------
+
+def check_cli(data: bytes, args):
+    result = run_cli(["resample", "-", "-o", "-", "--max-samples", str(MAX_SAMPLES), *args], input=data)
+    assert "Traceback" not in result.stderr, result.stderr
+    lines = result.stderr.splitlines()
+    if result.code == 0:
+        assert all(line.startswith("keybake: warning: ") for line in lines), lines
+        anim = loads_json(result.stdout, "stdout")
+        check_animation(anim, baked=True)
+    else:
+        assert result.code == 2, result.stderr
+        # warnings found before the refusal may precede it; the refusal is one line, last
+        assert all(line.startswith("keybake: warning: ") for line in lines[:-1]), lines
+        assert lines and lines[-1].startswith("keybake: error: "), lines
+        assert "internal error" not in lines[-1], lines[-1]
+        assert result.stdout == b""
+
+
+@FUZZ
+@given(data=st.one_of(documents().map(doc_bytes), mutated()), method=st.sampled_from(METHODS),
+       extra=st.sampled_from([[], ["--keep-keys"], ["--extrapolate", "loop"], ["--extrapolate", "pingpong"],
+                              ["--fps", "1000"], ["--step", "0.25"], ["--times", "0,1,2.5"], ["--strict"]]))
+def test_fuzz_cli(data, method, extra):
+    check_cli(data, ["--method", method, *extra])
+
+
+# -- regressions found by fuzzing (kept explicitly) ----------------------------------
+
+def _regression_doc(track, **top):
+    return doc_bytes({"format": "keybake", "version": 1, **top, "tracks": [dict(name="/R", **track)]})
+
+
+REGRESSIONS = {
+    "good": doc_bytes(GOOD),
+    # --method euler/step refused every quaternion-sourced track ("euler angles given without an order")
+    "euler-method-on-quaternion-track": _regression_doc({"times": [0.0], "rotation": [[0.0, 0.0, 0.0, 0.5]]}),
+}
+
+
+@pytest.mark.parametrize("name", list(REGRESSIONS))
+@pytest.mark.parametrize("method", METHODS)
+def test_fuzz_regressions(name, method):
+    load_and_bake(REGRESSIONS[name], method)
+    check_cli(REGRESSIONS[name], ["--method", method])
