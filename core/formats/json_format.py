@@ -251,6 +251,8 @@ def _syntax_message(e) -> str:
         return f"expected a finite number, got {got} (too large for a double)"
     if "zero-length" in msg:
         return "expected a JSON document, got an empty file"
+    if "unexpected end of data" in msg:
+        return "invalid JSON: expected more, got the end of the data (truncated file?)"
     return f"invalid JSON: {msg}"
 
 
