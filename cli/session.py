@@ -46,6 +46,12 @@ class Session:
 
 def _on_warning(session: Session):
     def show(message, category, filename, lineno, file=None, line=None):
+        if not issubclass(category, KeybakeWarning):
+            # numpy's RuntimeWarnings and the like are not the user's business
+            # (results are checked to be finite); show them only with --debug
+            if session.debug:
+                click.echo(f"keybake: debug: {category.__name__}: {message} ({filename}:{lineno})", err=True)
+            return
         text = str(message)
         session.warnings.append(text)
         if not session.quiet:
