@@ -113,9 +113,36 @@ def build_query(keys: Keys, local_times) -> Query:
     return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), cat(firsts, np.intp), cat(lasts, np.intp))
 
 
+def lerp(a0, a1, u):
+    """``a0 + u (a1 − a0)`` row-wise, finite for any finite keys.
+
+    Where the difference overflows (1e308 and −1e308: ends of opposite
+    sign), ``(1 − u) a0 + u a1`` is used instead, which cannot; the result is
+    clipped into ``[min(a0, a1), max(a0, a1)]`` so rounding never leaves the
+    segment (or the range of doubles).
+    """
+    u = u[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = a0 + u * (a1 - a0)
+        bad = ~np.isfinite(out)
+        if bad.any():
+            out = np.where(bad, (1.0 - u) * a0 + u * a1, out)
+    return np.clip(out, np.minimum(a0, a1), np.maximum(a0, a1))
+
+
 def _lerp(a, i0, i1, u):
-    a0 = a[i0]
-    return a0 + u[:, None] * (a[i1] - a0)
+    return lerp(a[i0], a[i1], u)
+
+
+def _unit_scale(t0, t1):
+    """Power-of-two exponents ``e`` per row with ``|t·2^-e| <= 1``: exact rescaling.
+
+    Screw and dual-quaternion maths on translations near 1e308 would
+    overflow; they are linear in the translation, so they run on
+    ``t·2^-e`` and the result is scaled back by ``2^e``, which is exact.
+    """
+    biggest = np.maximum(np.abs(t0).max(axis=1), np.abs(t1).max(axis=1))
+    return np.frexp(biggest)[1]
 
 
 def _linear_ts(keys, q):
@@ -153,6 +180,8 @@ def method_screw(keys: Keys, q: Query):
     """ScLERP σ0(σ0⁻¹σ1)^u: slerped rotation, translation along the screw."""
     q0, q1 = keys.rotation[q.i0], keys.rotation[q.i1]
     t0, t1 = keys.translation[q.i0], keys.translation[q.i1]
+    e = _unit_scale(t0, t1)
+    t0, t1 = np.ldexp(t0, -e[:, None]), np.ldexp(t1, -e[:, None])
     rel = quat_multiply(quat_conjugate(q0), q1)  # w >= 0: keys are sign-continuous
     v = rel[:, 1:]
     sin_half = np.linalg.norm(v, axis=1)
@@ -160,13 +189,20 @@ def method_screw(keys: Keys, q: Query):
     axis = np.where((sin_half > 0)[:, None], v / np.where(sin_half > 0, sin_half, 1.0)[:, None], np.array([1.0, 0.0, 0.0]))
     local = quat_rotate(quat_conjugate(q0), t1 - t0)
     t = t0 + quat_rotate(q0, screw_translation(axis, angle, local, q.u))
+    with np.errstate(over="ignore"):  # a screw path can leave the doubles; evaluate() refuses that
+        t = np.ldexp(t, e[:, None])
     return t, slerp_rotation(keys, q), _lerp(keys.scale, q.i0, q.i1, q.u), None
 
 
 def method_dlb(keys: Keys, q: Query):
     """Normalised linear blend of the keys' unit dual quaternions."""
-    dq = dq_from_quat_translation(keys.rotation, keys.translation)
-    rot, t = quat_translation_from_dq(dq_normalize(_lerp(dq, q.i0, q.i1, q.u)))
+    t0, t1 = keys.translation[q.i0], keys.translation[q.i1]
+    e = _unit_scale(t0, t1)[:, None]
+    dq0 = dq_from_quat_translation(keys.rotation[q.i0], np.ldexp(t0, -e))
+    dq1 = dq_from_quat_translation(keys.rotation[q.i1], np.ldexp(t1, -e))
+    rot, t = quat_translation_from_dq(dq_normalize(lerp(dq0, dq1, q.u)))
+    with np.errstate(over="ignore"):
+        t = np.ldexp(t, e)
     return t, rot, _lerp(keys.scale, q.i0, q.i1, q.u), None
 
 

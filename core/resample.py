@@ -78,12 +78,29 @@ def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold")
             if out_e is None:
                 out_e = np.empty((n * m, 3))
             out_e[sl] = e
+    _check_finite(tracks, times, method, out_t, out_r, out_s, out_e)
     quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
             a.setflags(write=False)  # tracks will share these buffers, read-only
     shape = lambda a: None if a is None else a.reshape(n, m, -1)  # noqa: E731
     return shape(out_t), shape(out_r), shape(out_s), shape(out_e)
+
+
+def _check_finite(tracks, times, method, *arrays) -> None:
+    """No NaN or Inf leaves keybake: refuse (naming track and time) instead."""
+    m = times.size
+    for a in arrays:
+        if a is None:
+            continue
+        ok = np.isfinite(a).all(axis=1)
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            track, t = tracks[k // m], times[k % m]
+            raise KeybakeError(
+                f"--method {method}: the interpolated transform overflows at t={t:g} (keys too large for "
+                f"this method); expected keys whose values stay well inside the range of doubles",
+                file=None, where=track.label)
 
 
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
