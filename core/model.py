@@ -86,6 +86,11 @@ class Track:
         How the rotation was given ("quaternion", "euler", "axisAngle",
         "matrix", or a USD op description); informational.
 
+    baked : bool, init-only
+        True for sampled output (:meth:`with_keys`): interpolating a scale
+        flip (1 → −1) or a grow-in passes through 0, which is refused in
+        keys but is a valid sample.
+
     Single-row channels are broadcast to n rows.
     """
 
@@ -99,8 +104,9 @@ class Track:
     euler: np.ndarray | None = None
     euler_order: str | None = None
     source: str = "quaternion"
+    baked: dataclasses.InitVar[bool] = False
 
-    def __post_init__(self):
+    def __post_init__(self, baked=False):
         times = np.array(self.times, dtype=np.float64).reshape(-1)
         label = self.label
         if times.size == 0:
@@ -119,13 +125,13 @@ class Track:
         set_("translation", _frozen(np.zeros(3) if self.translation is None else self.translation, (3,), n, label, "translation"))
         set_("rotation", _frozen(np.array([1.0, 0, 0, 0]) if self.rotation is None else self.rotation, (4,), n, label, "rotation"))
         set_("scale", _frozen(np.ones(3) if self.scale is None else self.scale, (3,), n, label, "scale"))
-        self._check_rotation_and_scale()
+        self._check_rotation_and_scale(zero_scale_ok=baked)
         if self.euler is not None:
             if self.euler_order is None:
                 raise KeybakeError("euler angles given without an order", where=label)
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
-    def _check_rotation_and_scale(self) -> None:
+    def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
         norm = np.linalg.norm(self.rotation, axis=1)
         if np.any(norm < 1e-12):
             raise _channel_error("expected a non-zero quaternion, got length 0", self.label, "rotation", _first(norm < 1e-12))
@@ -139,7 +145,7 @@ class Track:
             rot.setflags(write=False)
             object.__setattr__(self, "rotation", rot)
         zero = np.any(self.scale == 0, axis=1)
-        if np.any(zero):
+        if np.any(zero) and not zero_scale_ok:
             raise _channel_error(f"expected a non-zero scale, got {self.scale[_first(zero)].tolist()}", self.label, "scale", _first(zero))
 
     @property
@@ -154,7 +160,7 @@ class Track:
     def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
         """A copy carrying new keys (identity, parent and order kept)."""
         return dataclasses.replace(
-            self, times=times, translation=translation, rotation=rotation, scale=scale,
+            self, times=times, translation=translation, rotation=rotation, scale=scale, baked=True,
             # angles derived from quaternions (no authored order) are XYZ, as
             # keybake.interpolate derives them
             euler=euler, euler_order=(self.euler_order or "XYZ") if euler is not None else None,
