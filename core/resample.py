@@ -65,6 +65,8 @@ def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold")
     fn = get_method(method)
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
+    if n == 0:  # nothing to evaluate (an animation without tracks)
+        return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None
     keys = build_keys(tracks)
     local = [extrapolate_times(times, t.times[0], t.times[-1], extrapolate) for t in tracks]
     query = build_query(keys, local)

@@ -93,7 +93,15 @@ def _size(nbytes: float) -> str:
     return f"{nbytes:.3g} {unit}"
 
 
+def _as_float(n) -> float:
+    try:
+        return float(n)
+    except OverflowError:  # an int beyond the doubles
+        return math.inf
+
+
 def _count(n) -> str:
+    n = _as_float(n)
     if not math.isfinite(n):
         return "more than 1e308"
     return f"{int(n)}" if n < 1e18 else f"{n:.3g}"
@@ -108,7 +116,7 @@ def _guard(count, tracks: int, max_samples: int) -> None:
     if isinstance(max_samples, bool) or not isinstance(max_samples, (int, float, np.integer)) or not max_samples >= 1:
         raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", where="--max-samples")
     tracks = max(int(tracks), 1)
-    total = count * tracks
+    total = _as_float(count) * tracks
     if not total <= max_samples:  # also catches inf / nan
         raise KeybakeError(
             f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples "
