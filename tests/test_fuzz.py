@@ -19,12 +19,14 @@ Examples found by long runs are kept below as explicit regression tests.
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
 import warnings
 
 import numpy as np
+import orjson
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
@@ -180,7 +182,7 @@ def mutated(draw):
         if op == "drop":
             del parent[key]
         elif op == "junk":
-            parent[key] = draw(JUNK)
+            parent[key] = copy.deepcopy(draw(JUNK))  # JUNK's lists are shared between examples
         elif op == "shuffle" and isinstance(parent[key], list):
             parent[key] = draw(st.permutations(parent[key]))
         elif op == "duplicate" and isinstance(parent[key], list) and parent[key]:
@@ -232,9 +234,28 @@ def load_and_bake(data: bytes, method: str, fps=None):
             assert e.what
             return None
     check_animation(baked, baked=True)
-    again = loads_json(dumps_json(baked), "again.json")  # what we write, we read
-    assert len(again.tracks) == len(baked.tracks)
+    check_document(orjson.loads(dumps_json(baked)))
+    if not any(np.any(t.scale == 0) for t in baked.tracks):
+        # what we write, we read (a zero-scale sample, e.g. the crossing of a
+        # flip, is valid output but refused as a key: see docs/errors.md)
+        again = loads_json(dumps_json(baked), "again.json")
+        assert len(again.tracks) == len(baked.tracks)
     return baked
+
+
+def check_document(doc):
+    """A written keybake document: finite, unit-norm, sign-continuous."""
+    assert doc["format"] == "keybake" and doc["version"] == 1
+    for t in doc["tracks"]:
+        times = np.array(t["times"], dtype=float)
+        assert np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)
+        for ch in ("translation", "rotation", "scale"):
+            a = np.array(t[ch], dtype=float)
+            assert a.shape == (len(times), 4 if ch == "rotation" else 3), (ch, a.shape)
+            assert np.all(np.isfinite(a)), (t["name"], ch)
+        q = np.array(t["rotation"], dtype=float)
+        assert np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-9)
+        assert np.all(np.einsum("ij,ij->i", q[:-1], q[1:]) >= -1e-12), "sign flip in output"
 
 
 # -- library -----------------------------------------------------------------------
@@ -266,8 +287,7 @@ def check_cli(data: bytes, args):
     lines = result.stderr.splitlines()
     if result.code == 0:
         assert all(line.startswith("keybake: warning: ") for line in lines), lines
-        anim = loads_json(result.stdout, "stdout")
-        check_animation(anim, baked=True)
+        check_document(orjson.loads(result.stdout))
     else:
         assert result.code == 2, result.stderr
         # warnings found before the refusal may precede it; the refusal is one line, last
@@ -295,6 +315,17 @@ REGRESSIONS = {
     "good": doc_bytes(GOOD),
     # --method euler/step refused every quaternion-sourced track ("euler angles given without an order")
     "euler-method-on-quaternion-track": _regression_doc({"times": [0.0], "rotation": [[0.0, 0.0, 0.0, 0.5]]}),
+    # a sample count beyond the doubles made the guard's message raise OverflowError
+    "sample-count-beyond-doubles": doc_bytes({"format": "keybake", "version": 1, "tracks": [
+        {"name": "/a", "times": [0.0]}, {"name": "/b", "times": [1.7976931348623157e308]}]}),
+    # an animation without tracks crashed evaluate() (reshape of an empty array)
+    "no-tracks": doc_bytes({"format": "keybake", "version": 1, "tracks": []}),
+    # linear, screw and dlb overflowed to Inf/NaN between translations of opposite huge sign
+    "opposite-huge-translations": _regression_doc(
+        {"times": [0, 10], "translation": [[1.7976931348623157e308, 0, 5e-324], [-1.7976931348623157e308, 1e-300, 0]],
+         "scale": [[1e300, 1, 1], [-1e300, 1, 1]]}),
+    # the zero-scale sample at the crossing of a flip was refused
+    "scale-flip": _regression_doc({"times": [0, 24], "scale": [[1, 1, 1], [-1, 1, 1]]}),
 }
 
 
