@@ -33,6 +33,12 @@ def _channel_error(what: str, label: str, channel: str, key: int | None = None) 
     return err
 
 
+def _num(x) -> str:
+    """Shortest text that round-trips (12, 0.1, 1.8446744073709552e+19)."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
 def _first(mask) -> int:
     return int(np.flatnonzero(mask)[0])
 
@@ -117,7 +123,7 @@ class Track:
         if bad.size:
             i = int(bad[0])
             raise _channel_error(
-                f"expected strictly increasing times, got {times[i + 1]:g} after {times[i]:g}", label, "times", i + 1)
+                f"expected strictly increasing times, got {_num(times[i + 1])} after {_num(times[i])}", label, "times", i + 1)
         times.setflags(write=False)
         n = times.size
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731

@@ -198,7 +198,36 @@ def animation_from_dict(doc, label: str = "-") -> Animation:
     return anim
 
 
+#: Deepest nesting a keybake document has (/tracks/i/matrix/k/row/col) plus slack.
+MAX_DEPTH = 16
+
+
+def _too_deep(doc, limit: int = MAX_DEPTH):
+    """JSON pointer of the first value nested deeper than ``limit`` (iterative), or None."""
+    stack = [(doc, ())]
+    while stack:
+        value, path = stack.pop()
+        if len(path) > limit:
+            return _pointer(path[:limit + 1])
+        if isinstance(value, dict):
+            stack.extend((v, path + (k,)) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, path + (i,)) for i, v in enumerate(value))
+    return None
+
+
 def _animation_from_dict(doc, label: str) -> Animation:
+    try:
+        return _animation_from_dict_checked(doc, label)
+    except RecursionError:
+        # absurdly nested input; the schema validator recursed too deep.  Only
+        # now pay for a walk of the document to say where.
+        where = _too_deep(doc) or "/"
+        raise KeybakeError(f"expected at most {MAX_DEPTH} levels of nesting, got more", file=label,
+                           where=where) from None
+
+
+def _animation_from_dict_checked(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", where="/")
