@@ -146,6 +146,14 @@ JSON_CASES = {
                       ["in.json: /timeCodesPerSecond: ", "expected a value above 0, got -24"]),
     "empty-times": (_mutated(lambda d: _track(d).update(times=[], translation=[[0, 0, 0]], rotation=[[1, 0, 0, 0]], scale=[[1, 1, 1]])), [],
                     ["in.json: /tracks/0/times: ", "expected at least 1 items, got 0"]),
+    "deep-nesting": (_text(b'{"format": "keybake", "version": 1, "tracks": [{"name": "/a", "times": [0], "translation": '
+                           + b"[" * 1000 + b"]" * 1000 + b"}]}"), [],
+                     ["in.json: /tracks/0/translation/0/0/0/0/0/0/0/0/0/0/0/0/0/0: ",
+                      "expected at most 16 levels of nesting, got more"]),
+    "times-equal-after-rounding": (_text(b'{"format": "keybake", "version": 1, "tracks": [{"name": "/a", '
+                                         b'"times": [18446744073709551615, 18446744073709551616]}]}'), [],
+                                   ["in.json: /tracks/0/times/1: ",
+                                    "got 1.8446744073709552e+19 after 1.8446744073709552e+19"]),
 }
 
 _ok = lambda p: _write(p, "in.json", good())  # noqa: E731
