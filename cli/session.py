@@ -52,7 +52,7 @@ def _on_warning(session: Session):
             if session.debug:
                 click.echo(f"keybake: debug: {category.__name__}: {message} ({filename}:{lineno})", err=True)
             return
-        text = str(message)
+        text = _one_line(str(message))
         session.warnings.append(text)
         if not session.quiet:
             click.echo(f"keybake: warning: {text}", err=True)

@@ -30,7 +30,11 @@ def _step(animation: Animation, fps, step) -> float | None:
     if not (np.isfinite(fps) and fps > 0):
         raise KeybakeError(f"expected a positive number, got {fps:g}",
                            where="--fps" if fps_given else "framesPerSecond")
-    return animation.time_codes_per_second / fps
+    step = animation.time_codes_per_second / fps
+    if not (np.isfinite(step) and step > 0):  # e.g. --fps 1e-320: the step overflows
+        raise KeybakeError(f"expected a frame rate giving a finite step (timeCodesPerSecond / fps), "
+                           f"got {fps:g}, a step of {step:g}", where="--fps" if fps_given else "framesPerSecond")
+    return step
 
 
 def _range(animation: Animation, start, end) -> tuple[float, float]:
