@@ -163,6 +163,8 @@ OPTION_CASES = {
     "fps-negative": (_ok, ["--fps", "-24"], ["keybake: error: --fps: expected a positive number, got -24"]),
     "fps-nan": (_ok, ["--fps", "nan"], ["keybake: error: --fps: expected a positive number, got nan"]),
     "fps-not-a-number": (_ok, ["--fps", "abc"], ["keybake: error: --fps: expected a number, got 'abc'"]),
+    "fps-step-overflows": (_ok, ["--fps", "1e-320"], ["keybake: error: --fps: expected a frame rate giving a finite step"]),
+    "start-overflows": (_ok, ["--start", "1e999"], ["keybake: error: --start: expected a finite number, got inf"]),
     "step-zero": (_ok, ["--step", "0"], ["keybake: error: --step: expected a positive number, got 0"]),
     "fps-with-step": (_ok, ["--fps", "30", "--step", "1"],
                       ["keybake: error: --fps/--step: expected at most one of --fps and --step, got both"]),
