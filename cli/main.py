@@ -60,6 +60,11 @@ def main(argv=None):
         if isinstance(e.__context__, KeyboardInterrupt):
             fail("interrupted", EXIT_INTERRUPTED)
         fail("aborted")
+    except click.exceptions.NoArgsIsHelpError as e:  # plain `keybake`: the help, as click shows it
+        click.echo(e.ctx.get_help(), err=True)
+        sys.exit(EXIT_ERROR)
+    except click.MissingParameter as e:
+        fail(f"{e.ctx.command_path if e.ctx else 'keybake'}: {e.format_message()} (see --help)")
     except click.BadParameter as e:
         fail(f"{_bad_parameter(e)} (see {e.ctx.command_path if e.ctx else 'keybake'} --help)")
     except click.UsageError as e:
