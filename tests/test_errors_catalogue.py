@@ -402,3 +402,24 @@ def test_strict_refuses_a_non_unit_quaternion(tmp_path):
 def test_debug_shows_the_traceback(tmp_path):
     result = run_subprocess(["resample", "nope.json", "-o", "out.json", "--debug"], cwd=str(tmp_path))
     assert result.code != 0 and "Traceback" in result.stderr and "KeybakeError" in result.stderr
+
+
+# -- usage ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args, pieces", [
+    (["resample"], ["keybake: error: keybake resample: Missing argument 'INPUT...'"]),
+    (["inspect"], ["keybake: error: keybake inspect: Missing argument 'INPUT'"]),
+    (["resample", "in.json"], ["keybake: error: keybake resample: missing -o/--output"]),
+    (["frobnicate"], ["keybake: error: keybake: No such command 'frobnicate'"]),
+    (["resample", "in.json", "-o", "out.json", "--fps"], ["keybake: error: ", "'--fps' requires an argument"]),
+], ids=["no-input", "inspect-no-input", "no-output", "unknown-command", "option-without-value"])
+def test_usage_errors(tmp_path, args, pieces):
+    _write(tmp_path, "in.json", good())
+    out = snapshot(tmp_path)
+    assert_one_error(run_cli(args, cwd=str(tmp_path)), *pieces)
+    assert_untouched(out)
+
+
+def test_bare_keybake_shows_help_and_exits_2():
+    result = run_cli([])
+    assert result.code == 2 and result.stderr.startswith("Usage: keybake") and "Traceback" not in result.stderr
