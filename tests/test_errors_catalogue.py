@@ -423,3 +423,36 @@ def test_usage_errors(tmp_path, args, pieces):
 def test_bare_keybake_shows_help_and_exits_2():
     result = run_cli([])
     assert result.code == 2 and result.stderr.startswith("Usage: keybake") and "Traceback" not in result.stderr
+
+
+# Root ignores permission bits, so the permission checks are also exercised by
+# making os.access answer as it would for an ordinary user.
+
+def _deny(monkeypatch, denied_path, denied_mode):
+    real = os.access
+
+    def access(path, mode, *a, **kw):
+        if os.path.abspath(path) == os.path.abspath(denied_path) and mode & denied_mode:
+            return False
+        return real(path, mode, *a, **kw)
+
+    monkeypatch.setattr(os, "access", access)
+
+
+def test_unreadable_file_as_seen_by_a_user(tmp_path, monkeypatch):
+    _write(tmp_path, "in.json", good())
+    out = snapshot(tmp_path)
+    _deny(monkeypatch, tmp_path / "in.json", os.R_OK)
+    result = run_cli(["resample", "in.json", "-o", "out.json"], cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: in.json: permission denied: the file is not readable")
+    assert_untouched(out)
+
+
+def test_unwritable_folder_as_seen_by_a_user(tmp_path, monkeypatch):
+    _write(tmp_path, "in.json", good())
+    (tmp_path / "ro").mkdir()
+    out = snapshot(tmp_path / "ro")
+    _deny(monkeypatch, tmp_path / "ro", os.W_OK)
+    result = run_cli(["resample", "in.json", "-o", "ro/out.json"], cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: ro/out.json: permission denied: the output folder is not writable")
+    assert_untouched(out)
