@@ -138,16 +138,20 @@ class Track:
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
     def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
-        norm = np.linalg.norm(self.rotation, axis=1)
+        # the length without overflow or underflow: scale each row by its largest component
+        big = np.abs(self.rotation).max(axis=1)
+        scaled = self.rotation / np.where(big > 0, big, 1.0)[:, None]
+        norm = big * np.linalg.norm(scaled, axis=1)
         if np.any(norm < 1e-12):
-            raise _channel_error("expected a non-zero quaternion, got length 0", self.label, "rotation", _first(norm < 1e-12))
+            i = _first(norm < 1e-12)
+            raise _channel_error(f"expected a non-zero quaternion, got length {norm[i]:.3g}", self.label, "rotation", i)
         off = np.abs(norm - 1.0) > UNIT_TOL
         if np.any(off):
             i = _first(off)
             warn(f"rotation[{i}]: non-unit quaternion (length {norm[i]:.9g}) normalised"
                  f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label,
                  pointer=f"rotation/{i}")
-            rot = self.rotation / norm[:, None]
+            rot = scaled / np.linalg.norm(scaled, axis=1)[:, None]
             rot.setflags(write=False)
             object.__setattr__(self, "rotation", rot)
         zero = np.any(self.scale == 0, axis=1)
