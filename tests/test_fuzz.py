@@ -324,6 +324,8 @@ REGRESSIONS = {
     "opposite-huge-translations": _regression_doc(
         {"times": [0, 10], "translation": [[1.7976931348623157e308, 0, 5e-324], [-1.7976931348623157e308, 1e-300, 0]],
          "scale": [[1e300, 1, 1], [-1e300, 1, 1]]}),
+    # a quaternion [1e300, 0, 0, 0] was "normalised" to zero (its length overflowed)
+    "huge-quaternion": _regression_doc({"times": [0.0, 1.0], "rotation": [[1e300, 0, 0, 0], [0, 1.7e308, 1.7e308, 0]]}),
     # the zero-scale sample at the crossing of a flip was refused
     "scale-flip": _regression_doc({"times": [0, 24], "scale": [[1, 1, 1], [-1, 1, 1]]}),
 }
