@@ -141,7 +141,8 @@ class Track:
         # the length without overflow or underflow: scale each row by its largest component
         big = np.abs(self.rotation).max(axis=1)
         scaled = self.rotation / np.where(big > 0, big, 1.0)[:, None]
-        norm = big * np.linalg.norm(scaled, axis=1)
+        with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
+            norm = big * np.linalg.norm(scaled, axis=1)
         if np.any(norm < 1e-12):
             i = _first(norm < 1e-12)
             raise _channel_error(f"expected a non-zero quaternion, got length {norm[i]:.3g}", self.label, "rotation", i)
