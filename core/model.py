@@ -119,7 +119,7 @@ class Track:
             raise _channel_error("expected at least one key time, got none", label, "times")
         if not np.all(np.isfinite(times)):
             raise _channel_error("expected finite numbers, got NaN or Inf", label, "times", _first(~np.isfinite(times)))
-        bad = np.flatnonzero(np.diff(times) <= 0)
+        bad = np.flatnonzero(times[1:] <= times[:-1])
         if bad.size:
             i = int(bad[0])
             raise _channel_error(

@@ -64,7 +64,7 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         out = np.asarray(times, dtype=np.float64).reshape(-1)
         if out.size == 0 or not np.all(np.isfinite(out)):
             raise KeybakeError("expected a non-empty list of finite numbers", where="--times")
-        bad = np.flatnonzero(np.diff(out) <= 0)
+        bad = np.flatnonzero(out[1:] <= out[:-1])
         if bad.size:
             i = int(bad[0])
             raise KeybakeError(f"expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g} "
