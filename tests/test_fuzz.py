@@ -279,6 +279,28 @@ def test_fuzz_arbitrary_bytes(data):
         loads_json(data, "junk.json")  # nothing short and random is a keybake document
 
 
+@FUZZ
+@given(start=st.one_of(number, st.floats()), end=st.one_of(number, st.floats()),
+       step=st.one_of(st.none(), number, st.floats()), times=st.one_of(st.none(), st.lists(number, max_size=20)),
+       keys=st.one_of(st.none(), st.lists(number, max_size=20)), tracks=st.integers(0, 1000),
+       limit=st.sampled_from([1, 10, 1000, MAX_SAMPLES]))
+def test_fuzz_sample_times(start, end, step, times, keys, tracks, limit):
+    """Any options: a KeybakeError naming the option, or a small, increasing, finite array."""
+    from keybake.sampling import sample_times
+
+    if times is None and step is None:
+        step = 1.0
+    try:
+        out = sample_times(start=start, end=end, step=None if times is not None else step, times=times,
+                           key_times=keys, tracks=tracks, max_samples=limit)
+    except KeybakeError as e:
+        assert e.where and e.where.startswith("--") and e.what, (e.where, e.what)
+        return
+    assert out.ndim == 1 and out.size * max(tracks, 1) <= limit
+    assert np.all(np.isfinite(out)) and np.all(np.diff(out) > 0)
+    assert out.size == 0 or (out[0] >= start and out[-1] <= end)
+
+
 # -- the command line ----------------------------------------------------------------
 
 def check_cli(data: bytes, args):
