@@ -108,8 +108,8 @@ def session(quiet=False, debug=False, strict=False, **_):
         if e.errno == errno.EPIPE:
             silence_stdout()
             sys.exit(EXIT_BROKEN_PIPE)
-        name = e.filename if e.filename is not None else "-"
-        fail(f"{name}: {e.strerror or e}")
+        reason = e.strerror or str(e)
+        fail(f"{e.filename}: {reason}" if e.filename is not None else reason)
     except Exception as e:  # a bug: still one line, but say so
         if debug:
             raise
