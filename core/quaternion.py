@@ -203,9 +203,13 @@ def quat_from_axis_angle(axis, angle) -> np.ndarray:
     """
     axis = np.asarray(axis, dtype=np.float64)
     angle = np.asarray(angle, dtype=np.float64)
-    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-    if not np.all(norm > 0):
+    # scale by the largest component first: axes like (1e300, 0, 0) or
+    # (1e-300, 0, 0) are fine directions whose plain norm over/underflows
+    big = np.abs(axis).max(axis=-1, keepdims=True)
+    if not np.all(big > 0):
         raise KeybakeError("axis: expected a non-zero axis, got a zero vector")
+    axis = axis / big
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
     half = 0.5 * angle[..., None]
     return np.concatenate([np.cos(half), np.sin(half) * axis / norm], axis=-1)
 

@@ -130,7 +130,7 @@ def _rotation(raw: dict, ptr: str, n: int, label: str):
         return quat_from_euler(degrees, order), extra
     if "axisAngle" in raw:
         aa = _numbers(raw["axisAngle"], f"{ptr}/axisAngle", "#/$defs/rows4", (4,))
-        zero = np.linalg.norm(aa[:, :3], axis=1) == 0
+        zero = np.all(aa[:, :3] == 0, axis=1)
         if zero.any():
             raise KeybakeError("expected a non-zero axis, got (0, 0, 0)", where=f"{ptr}/axisAngle/{int(np.flatnonzero(zero)[0])}")
         return quat_from_axis_angle(aa[:, :3], np.radians(aa[:, 3])), dict(source="axisAngle")
@@ -164,6 +164,8 @@ def _track(raw: dict, i: int) -> Track:
         sub = getattr(e, "pointer", None)
         if sub and sub.startswith("rotation") and "euler" in raw:
             sub = "euler/degrees" + sub[len("rotation"):]
+        elif sub and sub.startswith("rotation") and "axisAngle" in raw:
+            sub = "axisAngle" + sub[len("rotation"):]
         e.where = f"{ptr}/{sub}" if sub else ptr
         e.what = e.what.split(": ", 1)[-1] if sub else e.what
         return e
