@@ -301,6 +301,41 @@ def test_fuzz_sample_times(start, end, step, times, keys, tracks, limit):
     assert out.size == 0 or (out[0] >= start and out[-1] <= end)
 
 
+def _unit_longdouble(v):
+    """v / |v| in extended precision (its exponent range holds 1e308 squared)."""
+    v = np.asarray(v, dtype=np.longdouble)
+    return (v / np.sqrt(np.sum(v * v))).astype(np.float64)
+
+
+component = st.one_of(st.floats(-1, 1), extreme, wide)
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).maxexp <= 1024, reason="needs an extended long double as oracle")
+@FUZZ
+@given(v=st.lists(component, min_size=4, max_size=4), degrees=moderate)
+def test_fuzz_keys_are_what_was_given(v, degrees):
+    """Finite quaternions and axes of any magnitude give the rotation they denote (no silent identity)."""
+    assume(any(x != 0 for x in v))
+    doc = {"format": "keybake", "version": 1, "tracks": [
+        {"name": "/q", "times": [0], "rotation": [v]}]}
+    if any(x != 0 for x in v[:3]):
+        doc["tracks"].append({"name": "/aa", "times": [0], "axisAngle": [v[:3] + [degrees]]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KeybakeWarning)
+        try:
+            anim = loads_json(doc_bytes(doc))
+        except KeybakeError as e:
+            assert "non-zero quaternion" in e.what and e.where == "/tracks/0/rotation/0"  # length < 1e-12
+            return
+    q = anim.tracks[0].rotation[0]
+    assert np.allclose(q, _unit_longdouble(v), atol=1e-12), (q, v)
+    if len(anim.tracks) > 1:
+        half = math.radians(degrees) / 2
+        expect = np.concatenate([[math.cos(half)], math.sin(half) * _unit_longdouble(v[:3])])
+        got = anim.tracks[1].rotation[0]
+        assert np.allclose(got, expect, atol=1e-9) or np.allclose(got, -expect, atol=1e-9), (got, expect)
+
+
 # -- the command line ----------------------------------------------------------------
 
 def check_cli(data: bytes, args):
@@ -348,6 +383,10 @@ REGRESSIONS = {
          "scale": [[1e300, 1, 1], [-1e300, 1, 1]]}),
     # a quaternion [1e300, 0, 0, 0] was "normalised" to zero (its length overflowed)
     "huge-quaternion": _regression_doc({"times": [0.0, 1.0], "rotation": [[1e300, 0, 0, 0], [0, 1.7e308, 1.7e308, 0]]}),
+    # an axisAngle axis of (1e300, 0, 0) silently gave the identity; (1e-300, 0, 0) was refused as zero
+    "huge-and-tiny-axes": doc_bytes({"format": "keybake", "version": 1, "tracks": [
+        {"name": "/a", "times": [0], "axisAngle": [[1e300, 0, 0, 90]]},
+        {"name": "/b", "times": [0], "axisAngle": [[1e-300, 0, 0, 90]]}]}),
     # the zero-scale sample at the crossing of a flip was refused
     "scale-flip": _regression_doc({"times": [0, 24], "scale": [[1, 1, 1], [-1, 1, 1]]}),
 }
@@ -358,3 +397,9 @@ REGRESSIONS = {
 def test_fuzz_regressions(name, method):
     load_and_bake(REGRESSIONS[name], method)
     check_cli(REGRESSIONS[name], ["--method", method])
+
+
+def test_huge_and_tiny_axes_mean_the_x_axis():
+    anim = loads_json(REGRESSIONS["huge-and-tiny-axes"])
+    for t in anim.tracks:
+        assert np.allclose(t.rotation[0], [math.sqrt(0.5), math.sqrt(0.5), 0, 0])
