@@ -91,7 +91,7 @@ def trs_from_matrix(m):
             where=f"key {bad}",
         )
     mirror = np.ones((len(m), 3))
-    negative = np.linalg.det(a) < 0
+    negative = np.linalg.slogdet(a)[0] < 0  # the sign without overflow (entries near 1e308)
     if np.any(negative):
         mirror[negative, _mirror_axis(a[negative])] = -1.0
     a = a * mirror[:, None, :]  # det > 0 everywhere now
