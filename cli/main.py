@@ -78,7 +78,8 @@ def main(argv=None):
         silence_stdout()
         sys.exit(EXIT_BROKEN_PIPE)
     try:
-        sys.stdout.flush()
+        if sys.stdout is not None:  # None when started with stdout closed (>&-)
+            sys.stdout.flush()
     except BrokenPipeError:
         silence_stdout()
         sys.exit(EXIT_BROKEN_PIPE)

@@ -90,6 +90,14 @@ def _label(path_or_file) -> str:
     return getattr(path_or_file, "name", "-") if not isinstance(getattr(path_or_file, "name", None), int) else "-"
 
 
+def _stdio(name: str):
+    """The binary stream of stdin/stdout, or a KeybakeError when it is closed (``<&-``, ``>&-``)."""
+    stream = getattr(sys, name)
+    if stream is None:
+        raise KeybakeError(f"standard {name[3:]}put is closed; expected an open stream for '-'", file="-")
+    return getattr(stream, "buffer", stream)
+
+
 def load(path_or_file, format: str | None = None, **options) -> Animation:
     """Read an animation.
 
@@ -113,7 +121,7 @@ def load(path_or_file, format: str | None = None, **options) -> Animation:
         if not os.access(path, os.R_OK):
             raise KeybakeError("permission denied: the file is not readable", file=path)
         return fmt.read(path, **options)
-    stream = sys.stdin.buffer if str(path_or_file) == "-" else path_or_file
+    stream = _stdio("stdin") if str(path_or_file) == "-" else path_or_file
     data = stream.read()
     if isinstance(data, str):
         data = data.encode()
@@ -147,7 +155,7 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
             fmt.write(animation, tmp, final_path=final, **options)
         return
     fmt = format_for(None, format, role="output")
-    stream = sys.stdout.buffer if str(path_or_file) == "-" else path_or_file
+    stream = _stdio("stdout") if str(path_or_file) == "-" else path_or_file
     if fmt.dumps is not None:
         data = fmt.dumps(animation, **options)
     else:
