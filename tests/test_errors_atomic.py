@@ -191,3 +191,24 @@ def test_closed_stdout_is_quiet(tmp_path):
     proc.wait(timeout=60)
     assert err == "", err
     assert proc.returncode == 141
+
+
+@pytest.mark.parametrize("redirect, args, code, pieces", [
+    (">&-", ["resample", "in.json", "-o", "-"], 2, "keybake: error: -: standard output is closed"),
+    ("<&-", ["resample", "-", "-o", "out.json"], 2, "keybake: error: -: standard input is closed"),
+    (">&-", ["resample", "in.json", "-o", "new.json"], 0, None),
+], ids=["stdout-closed", "stdin-closed", "stdout-closed-unused"])
+def test_closed_standard_streams(tmp_path, redirect, args, code, pieces):
+    (tmp_path / "in.json").write_bytes(doc_bytes(good()))
+    out = snapshot(tmp_path)
+    cmd = ["sh", "-c", f'exec "$0" "$@" {redirect}', *keybake_command(), *args]
+    stdout = {} if redirect == ">&-" else {"stdout": subprocess.PIPE}  # the shell closes the other one
+    proc = subprocess.run(cmd, cwd=str(tmp_path), stderr=subprocess.PIPE, timeout=60, **stdout)
+    err = proc.stderr.decode()
+    assert proc.returncode == code, err
+    assert "Traceback" not in err
+    if pieces:
+        assert len(err.splitlines()) == 1 and err.startswith(pieces), err
+    else:
+        assert err == "" and (tmp_path / "new.json").exists()
+    assert_untouched(out)
