@@ -54,12 +54,13 @@ def register(fmt: Format) -> Format:
 
 
 def _ensure_registered() -> None:
-    if not FORMATS:
-        from . import json_format  # noqa: F401
-        try:
-            from . import usd_format  # noqa: F401
-        except ImportError:  # pragma: no cover - usd-core is a hard dependency
-            pass
+    # both, always: importing json_format first (keybake.formats.json_format
+    # in user code) must not keep USD unregistered
+    from . import json_format  # noqa: F401
+    try:
+        from . import usd_format  # noqa: F401
+    except ImportError:  # pragma: no cover - usd-core is a hard dependency
+        pass
 
 
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
