@@ -78,6 +78,10 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         count = math.floor(span) + 1 if math.isfinite(span) else math.inf  # an int, however large
         _guard(count, tracks, max_samples)
         out = start + np.arange(count, dtype=np.float64) * step
+        # the 1e-9 slack may admit a last sample a hair past the end
+        # (start 1e-15, end 1, step 1 -> 1.000000000000001): it is the end
+        if out.size and out[-1] > end:
+            out[-1] = end
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
         out = np.union1d(out, keys[(keys >= start) & (keys <= end)])
