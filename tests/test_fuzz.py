@@ -364,6 +364,14 @@ def test_fuzz_cli(data, method, extra):
 
 # -- regressions found by fuzzing (kept explicitly) ----------------------------------
 
+def test_last_sample_is_not_past_the_end():
+    """Found by fuzzing: start 1e-15, end 1, step 1 gave a last sample 1.000000000000001."""
+    from keybake.sampling import sample_times
+
+    out = sample_times(start=1e-15, end=1.0, step=1.0)
+    assert out.tolist() == [1e-15, 1.0]
+
+
 def _regression_doc(track, **top):
     return doc_bytes({"format": "keybake", "version": 1, **top, "tracks": [dict(name="/R", **track)]})
 
