@@ -15,7 +15,16 @@ longer with, e.g.::
 
     KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
 
-Examples found by long runs are kept below as explicit regression tests.
+(``-W error::RuntimeWarning`` additionally fails on any unsuppressed numpy
+overflow.)  Examples found by long runs are kept below as explicit
+regression tests (``REGRESSIONS``, ``test_last_sample_is_not_past_the_end``,
+``test_huge_and_tiny_axes_mean_the_x_axis``).
+
+Long runs so far (10,000 examples per fuzz test, ``-k "not regressions"``):
+they found the bugs fixed in the commits marked "found by fuzzing" —
+``--method euler``/``step`` on quaternion tracks, overflow in linear / screw /
+dlb interpolation and in quaternion and axis lengths, a sample count beyond
+the doubles, animations without tracks, a last sample past ``--end``.
 """
 from __future__ import annotations
 
