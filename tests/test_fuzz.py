@@ -25,6 +25,10 @@ they found the bugs fixed in the commits marked "found by fuzzing" —
 ``--method euler``/``step`` on quaternion tracks, overflow in linear / screw /
 dlb interpolation and in quaternion and axis lengths, a sample count beyond
 the doubles, animations without tracks, a last sample past ``--end``.
+The final run on commit 7076c77 —
+``KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
+-k "not regressions and not axes and not past_the_end" --hypothesis-show-statistics`` —
+passed 60,000 examples (6 tests x 10,000) with no failure, in 7 min 45 s.
 """
 from __future__ import annotations
 
