@@ -33,6 +33,12 @@ def _channel_error(what: str, label: str, channel: str, key: int | None = None) 
     return err
 
 
+def _num(x) -> str:
+    """Shortest text that round-trips (12, 0.1, 1.8446744073709552e+19)."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
 def _first(mask) -> int:
     return int(np.flatnonzero(mask)[0])
 
@@ -86,6 +92,11 @@ class Track:
         How the rotation was given ("quaternion", "euler", "axisAngle",
         "matrix", or a USD op description); informational.
 
+    baked : bool, init-only
+        True for sampled output (:meth:`with_keys`): interpolating a scale
+        flip (1 → −1) or a grow-in passes through 0, which is refused in
+        keys but is a valid sample.
+
     Single-row channels are broadcast to n rows.
     """
 
@@ -99,19 +110,20 @@ class Track:
     euler: np.ndarray | None = None
     euler_order: str | None = None
     source: str = "quaternion"
+    baked: dataclasses.InitVar[bool] = False
 
-    def __post_init__(self):
+    def __post_init__(self, baked=False):
         times = np.array(self.times, dtype=np.float64).reshape(-1)
         label = self.label
         if times.size == 0:
             raise _channel_error("expected at least one key time, got none", label, "times")
         if not np.all(np.isfinite(times)):
             raise _channel_error("expected finite numbers, got NaN or Inf", label, "times", _first(~np.isfinite(times)))
-        bad = np.flatnonzero(np.diff(times) <= 0)
+        bad = np.flatnonzero(times[1:] <= times[:-1])
         if bad.size:
             i = int(bad[0])
             raise _channel_error(
-                f"expected strictly increasing times, got {times[i + 1]:g} after {times[i]:g}", label, "times", i + 1)
+                f"expected strictly increasing times, got {_num(times[i + 1])} after {_num(times[i])}", label, "times", i + 1)
         times.setflags(write=False)
         n = times.size
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -119,26 +131,32 @@ class Track:
         set_("translation", _frozen(np.zeros(3) if self.translation is None else self.translation, (3,), n, label, "translation"))
         set_("rotation", _frozen(np.array([1.0, 0, 0, 0]) if self.rotation is None else self.rotation, (4,), n, label, "rotation"))
         set_("scale", _frozen(np.ones(3) if self.scale is None else self.scale, (3,), n, label, "scale"))
-        self._check_rotation_and_scale()
+        self._check_rotation_and_scale(zero_scale_ok=baked)
         if self.euler is not None:
             if self.euler_order is None:
                 raise KeybakeError("euler angles given without an order", where=label)
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
-    def _check_rotation_and_scale(self) -> None:
-        norm = np.linalg.norm(self.rotation, axis=1)
+    def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
+        # the length without overflow or underflow: scale each row by its largest component
+        big = np.abs(self.rotation).max(axis=1)
+        scaled = self.rotation / np.where(big > 0, big, 1.0)[:, None]
+        with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
+            norm = big * np.linalg.norm(scaled, axis=1)
         if np.any(norm < 1e-12):
-            raise _channel_error("expected a non-zero quaternion, got length 0", self.label, "rotation", _first(norm < 1e-12))
+            i = _first(norm < 1e-12)
+            raise _channel_error(f"expected a non-zero quaternion, got length {norm[i]:.3g}", self.label, "rotation", i)
         off = np.abs(norm - 1.0) > UNIT_TOL
         if np.any(off):
             i = _first(off)
             warn(f"rotation[{i}]: non-unit quaternion (length {norm[i]:.9g}) normalised"
-                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label)
-            rot = self.rotation / norm[:, None]
+                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label,
+                 pointer=f"rotation/{i}")
+            rot = scaled / np.linalg.norm(scaled, axis=1)[:, None]
             rot.setflags(write=False)
             object.__setattr__(self, "rotation", rot)
         zero = np.any(self.scale == 0, axis=1)
-        if np.any(zero):
+        if np.any(zero) and not zero_scale_ok:
             raise _channel_error(f"expected a non-zero scale, got {self.scale[_first(zero)].tolist()}", self.label, "scale", _first(zero))
 
     @property
@@ -173,7 +191,9 @@ class Track:
         ``euler`` angles keep the track's Euler order (XYZ if it had none).
         """
         return dataclasses.replace(
-            self, times=times, translation=translation, rotation=rotation, scale=scale,
+            self, times=times, translation=translation, rotation=rotation, scale=scale, baked=True,
+            # angles derived from quaternions (no authored order) are XYZ, as
+            # keybake.interpolate derives them
             euler=euler, euler_order=(self.euler_order or "XYZ") if euler is not None else None,
         )
 

@@ -19,14 +19,14 @@ BYTES_PER_SAMPLE = 8 * (3 + 4 + 3 + 1)
 def _positive(name: str, value) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0):
-        raise KeybakeError(f"{name}: expected a positive number, got {value:g}")
+        raise KeybakeError(f"expected a positive number, got {value:g}", where=f"--{name}")
     return value
 
 
 def _finite(name: str, value) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise KeybakeError(f"{name}: expected a finite number, got {value:g}")
+        raise KeybakeError(f"expected a finite number, got {value:g}", where=f"--{name}")
     return value
 
 
@@ -59,21 +59,29 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     start = _finite("start", start)
     end = _finite("end", end)
     if end < start:
-        raise KeybakeError(f"end: expected end >= start, got end {end:g} < start {start:g}")
+        raise KeybakeError(f"expected an end >= the start ({start:g}), got {end:g}", where="--end")
     if times is not None:
         out = np.asarray(times, dtype=np.float64).reshape(-1)
         if out.size == 0 or not np.all(np.isfinite(out)):
-            raise KeybakeError("times: expected a non-empty list of finite numbers")
-        bad = np.flatnonzero(np.diff(out) <= 0)
+            raise KeybakeError("expected a non-empty list of finite numbers", where="--times")
+        bad = np.flatnonzero(out[1:] <= out[:-1])
         if bad.size:
             i = int(bad[0])
-            raise KeybakeError(f"times[{i + 1}]: expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g}")
+            raise KeybakeError(f"expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g} "
+                               f"(item {i + 1})", where="--times")
         out = out[(out >= start) & (out <= end)]
     else:
         step = _positive("step", step)
-        count = math.floor((end - start) / step + 1e-9) + 1
+        # decide on the count in floating point first: a huge range or a tiny
+        # step must be refused here, before any array exists
+        span = (end - start) / step + 1e-9
+        count = math.floor(span) + 1 if math.isfinite(span) else math.inf  # an int, however large
         _guard(count, tracks, max_samples)
         out = start + np.arange(count, dtype=np.float64) * step
+        # the 1e-9 slack may admit a last sample a hair past the end
+        # (start 1e-15, end 1, step 1 -> 1.000000000000001): it is the end
+        if out.size and out[-1] > end:
+            out[-1] = end
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
         out = np.union1d(out, keys[(keys >= start) & (keys <= end)])
@@ -81,13 +89,45 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     return out
 
 
-def _guard(count: int, tracks: int, max_samples: int) -> None:
-    total = count * max(tracks, 1)
-    if total > max_samples:
-        gib = total * BYTES_PER_SAMPLE / 2**30
+def _size(nbytes: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if nbytes < 1024 or unit == "PiB":
+            break
+        nbytes /= 1024
+    return f"{nbytes:.3g} {unit}"
+
+
+def _as_float(n) -> float:
+    try:
+        return float(n)
+    except OverflowError:  # an int beyond the doubles
+        return math.inf
+
+
+def _count(n) -> str:
+    n = _as_float(n)
+    if not math.isfinite(n):
+        return "more than 1e308"
+    return f"{int(n)}" if n < 1e18 else f"{n:.3g}"
+
+
+def _guard(count, tracks: int, max_samples: int) -> None:
+    """Refuse when ``count`` samples x ``tracks`` exceeds ``max_samples``.
+
+    ``count`` may be a float (even inf): it is checked before it is used to
+    size any array.
+    """
+    if isinstance(max_samples, bool) or not isinstance(max_samples, (int, float, np.integer)) or not max_samples >= 1:
+        raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", where="--max-samples")
+    tracks = max(int(tracks), 1)
+    total = _as_float(count) * tracks
+    if not total <= max_samples:  # also catches inf / nan
         raise KeybakeError(
-            f"{count} samples x {max(tracks, 1)} tracks = {total} samples (~{gib:.1f} GiB) "
-            f"exceeds the limit of {max_samples}; expected fewer (raise it with --max-samples)"
+            f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples "
+            f"{f'(~{_size(total * BYTES_PER_SAMPLE)} of output arrays) ' if math.isfinite(total) else ''}"
+            f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
+            f"lower --fps, or raise the limit with --max-samples)",
+            where="--max-samples",
         )
 
 
@@ -104,7 +144,7 @@ def extrapolate_times(t, first: float, last: float, mode: str = "hold") -> np.nd
         then backwards.  Times inside the range are never changed.
     """
     if mode not in EXTRAPOLATIONS:
-        raise KeybakeError(f"extrapolate: unknown mode {mode!r}; expected one of {', '.join(EXTRAPOLATIONS)}")
+        raise KeybakeError(f"expected one of {', '.join(EXTRAPOLATIONS)}, got {mode!r}", where="--extrapolate")
     t = np.asarray(t, dtype=np.float64)
     period = last - first
     if mode == "hold" or period <= 0:

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import fnmatch
+import errno
 import io
 import os
+import shutil
+import stat
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -102,6 +105,14 @@ def _label(path_or_file) -> str:
     return getattr(path_or_file, "name", "-") if not isinstance(getattr(path_or_file, "name", None), int) else "-"
 
 
+def _stdio(name: str):
+    """The binary stream of stdin/stdout, or a KeybakeError when it is closed (``<&-``, ``>&-``)."""
+    stream = getattr(sys, name)
+    if stream is None:
+        raise KeybakeError(f"standard {name[3:]}put is closed; expected an open stream for '-'", file="-")
+    return getattr(stream, "buffer", stream)
+
+
 def load(path_or_file, format: str | None = None, **options) -> Animation:
     """Read an animation.
 
@@ -137,7 +148,7 @@ def _read(path_or_file, format, **options) -> Animation:
         if not os.access(path, os.R_OK):
             raise KeybakeError("permission denied: the file is not readable", file=path)
         return fmt.read(path, **options)
-    stream = sys.stdin.buffer if str(path_or_file) == "-" else path_or_file
+    stream = _stdio("stdin") if str(path_or_file) == "-" else path_or_file
     data = stream.read()
     if isinstance(data, str):
         data = data.encode()
@@ -171,7 +182,7 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
             fmt.write(animation, tmp, final_path=final, **options)
         return
     fmt = format_for(None, format, role="output")
-    stream = sys.stdout.buffer if str(path_or_file) == "-" else path_or_file
+    stream = _stdio("stdout") if str(path_or_file) == "-" else path_or_file
     if fmt.dumps is not None:
         data = fmt.dumps(animation, **options)
     else:
@@ -180,8 +191,32 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
             fmt.write(animation, path, final_path=path, **options)
             with open(path, "rb") as f:
                 data = f.read()
-    stream.write(data)
-    stream.flush()
+    try:
+        _write_all(stream, data)
+        stream.flush()
+    except BrokenPipeError:
+        raise  # the reader went away (``| head``): the CLI exits quietly
+    except OSError as e:
+        raise _oserror(e, _label(path_or_file)) from None
+
+
+def _oserror(e: OSError, path: str, doing: str = "cannot write") -> KeybakeError:
+    reason = e.strerror or str(e)
+    if e.errno == errno.ENOSPC:
+        reason += " (disk full)"
+    return KeybakeError(f"{doing}: {reason}", file=path)
+
+
+def _write_all(stream, data: bytes) -> None:
+    """Write all of ``data``: a pipe may take a large write only in part."""
+    view = memoryview(data)
+    while view:
+        n = stream.write(view)
+        if n is None:  # an unbuffered/text-like stream that does not report
+            return
+        if n <= 0:
+            raise BrokenPipeError(errno.EPIPE, "the reader took no more data")
+        view = view[n:]
 
 
 @contextlib.contextmanager
@@ -189,19 +224,49 @@ def atomic_output(final_path: str):
     """Yield a temporary path beside ``final_path``; rename it over on success.
 
     The temporary name keeps the extension (USD picks its file format by
-    extension).  On any exception, KeyboardInterrupt included, the temporary
-    file is removed and ``final_path`` is left as it was.
+    extension).  On any exception, KeyboardInterrupt and SystemExit (SIGTERM)
+    included, the temporary file is removed and ``final_path`` is left as it
+    was.  An OSError (disk full, permission denied) becomes a
+    :class:`KeybakeError` naming ``final_path``.
+
+    A symlink destination is followed (the link is kept, its target
+    replaced).  A destination that exists but is not a regular file (a FIFO,
+    ``/dev/stdout``, a character device) cannot be replaced atomically: the
+    complete output is first written to a temporary file elsewhere, then
+    copied into it.
     """
-    folder = os.path.dirname(os.path.abspath(final_path))
+    label = final_path
+    try:
+        mode = os.stat(final_path).st_mode  # follows symlinks (/dev/stdout -> /proc/self/fd/1)
+    except OSError:
+        mode = None
+    if mode is not None and not stat.S_ISDIR(mode) and not stat.S_ISREG(mode):
+        ext = os.path.splitext(final_path)[1]
+        with tempfile.TemporaryDirectory(prefix="keybake-") as tmpdir:
+            tmp = os.path.join(tmpdir, "output" + ext)
+            try:
+                yield tmp
+                with open(tmp, "rb") as src, open(final_path, "wb") as dst:
+                    shutil.copyfileobj(src, dst)
+            except BrokenPipeError:
+                raise
+            except OSError as e:
+                raise _oserror(e, label) from None
+        return
+    final_path = os.path.realpath(final_path)
+    folder = os.path.dirname(final_path)
     if not os.path.isdir(folder):
-        raise KeybakeError("output folder does not exist", file=final_path)
+        raise KeybakeError("output folder does not exist", file=label)
     if not os.access(folder, os.W_OK):
-        raise KeybakeError("permission denied: the output folder is not writable", file=final_path)
+        raise KeybakeError("permission denied: the output folder is not writable", file=label)
     if os.path.isdir(final_path):
-        raise KeybakeError("is a directory, expected a file path", file=final_path)
+        raise KeybakeError("is a directory, expected a file path", file=label)
     base, ext = os.path.splitext(os.path.basename(final_path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
-    os.close(fd)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
+        os.close(fd)
+    except OSError as e:
+        raise _oserror(e, label, "cannot create a file in the output folder") from None
     try:
         yield tmp
         with open(tmp, "rb+") as f:
@@ -214,7 +279,9 @@ def atomic_output(final_path: str):
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, final_path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.remove(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
+            raise _oserror(exc, label) from None
         raise
