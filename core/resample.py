@@ -26,7 +26,10 @@ BUILTIN_METHODS = ("slerp", "nlerp", "screw", "dlb", "euler", "step")
 
 def _all_finite(a) -> bool:
     """True if ``a`` (or None) is finite: a sum is finite iff no NaN/Inf, barring overflow (then the slow check runs)."""
-    return a is None or bool(np.isfinite(np.add.reduce(a.reshape(-1))))
+    if a is None:
+        return True
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(np.add.reduce(a.reshape(-1))))
 
 
 def _step(animation: Animation, fps, step) -> float | None:
