@@ -7,6 +7,7 @@ import os
 import click
 
 import keybake
+from keybake.formats import check_destination
 from keybake.compare import diff_animations, mesh_hull_points
 from keybake.report import inspect_animation
 
@@ -62,7 +63,10 @@ def resample(inputs, output, out_dir, input_format, output_format, select, **kw)
     with session(**kw) as s:
         sampling = {k: kw[k] for k in ("fps", "step", "times", "start", "end", "method", "keep_keys",
                                        "extrapolate", "max_samples")}
-        for src, dst in _targets(inputs, output, out_dir, output_format):
+        targets = _targets(inputs, output, out_dir, output_format)
+        for _, dst in targets:
+            check_destination(dst)  # fail before a long bake, not after it
+        for src, dst in targets:
             anim = s.load(src, input_format=input_format, select=select)
             s.save(keybake.resample(anim, **sampling), dst, output_format=output_format, **_usd_options(kw))
             s.progress(f"keybake: baked {src} -> {dst}")
@@ -78,6 +82,7 @@ def convert(input_path, output, input_format, output_format, select, **kw):
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
+        check_destination(output)
         anim = s.load(input_path, input_format=input_format, select=select)
         s.save(anim, output, output_format=output_format, **_usd_options(kw))
 

@@ -23,7 +23,7 @@ from typing import BinaryIO, Callable, Optional
 from ..errors import KeybakeError, warn
 from ..model import Animation
 
-__all__ = ["Format", "register", "format_for", "load", "save", "atomic_output", "FORMATS"]
+__all__ = ["Format", "register", "format_for", "load", "save", "atomic_output", "check_destination", "FORMATS"]
 
 
 @dataclass(frozen=True)
@@ -219,6 +219,26 @@ def _write_all(stream, data: bytes) -> None:
         view = view[n:]
 
 
+def check_destination(path: str) -> None:
+    """Refuse early an output path that cannot be written (missing or read-only folder, a directory).
+
+    ``"-"`` and non-regular files (FIFOs, ``/dev/stdout``) pass: they are
+    written in place.
+    """
+    if str(path) == "-":
+        return
+    final = os.path.realpath(path)
+    if os.path.exists(final) and not os.path.isdir(final) and not os.path.isfile(final):
+        return
+    folder = os.path.dirname(final)
+    if not os.path.isdir(folder):
+        raise KeybakeError("output folder does not exist", file=str(path))
+    if not os.access(folder, os.W_OK):
+        raise KeybakeError("permission denied: the output folder is not writable", file=str(path))
+    if os.path.isdir(final):
+        raise KeybakeError("is a directory, expected a file path", file=str(path))
+
+
 @contextlib.contextmanager
 def atomic_output(final_path: str):
     """Yield a temporary path beside ``final_path``; rename it over on success.
@@ -253,14 +273,9 @@ def atomic_output(final_path: str):
             except OSError as e:
                 raise _oserror(e, label) from None
         return
+    check_destination(label)
     final_path = os.path.realpath(final_path)
     folder = os.path.dirname(final_path)
-    if not os.path.isdir(folder):
-        raise KeybakeError("output folder does not exist", file=label)
-    if not os.access(folder, os.W_OK):
-        raise KeybakeError("permission denied: the output folder is not writable", file=label)
-    if os.path.isdir(final_path):
-        raise KeybakeError("is a directory, expected a file path", file=label)
     base, ext = os.path.splitext(os.path.basename(final_path))
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)

@@ -623,6 +623,9 @@ def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "
                            "(.usdz is read-only)", file=file)
     src = _source_stage(animation)  # delta uses it too: op types, resetXformStack, joint order
     if src is not None and usd_layout == "overlay":
+        if os.path.realpath(file) == os.path.realpath(animation.source_path):
+            raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another "
+                               "output path (or --usd-layout flatten to replace the input)", file=file)
         sublayer = _asset_path(animation.source_path, os.path.dirname(os.path.abspath(file)))
     elif src is not None and usd_layout == "flatten":
         sublayer = os.path.abspath(animation.source_path).replace(os.sep, "/")

@@ -1,0 +1,45 @@
+"""Output paths are checked before any work, and an overlay never sublayers itself."""
+from __future__ import annotations
+
+import os
+import shutil
+
+from click.testing import CliRunner
+
+from keybake.cli.main import cli
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TRS = os.path.join(HERE, "..", "fixtures", "usd", "trs.usda")
+
+
+def run(*args):
+    return CliRunner().invoke(cli, list(args))
+
+
+def test_missing_output_folder_is_refused_before_the_input_is_read(tmp_path):
+    # the input does not exist either: the error must be about the output
+    result = run("resample", str(tmp_path / "absent.json"), "-o", str(tmp_path / "no" / "out.json"))
+    assert result.exit_code == 2
+    assert "output folder does not exist" in result.output and "no/out.json" in result.output
+
+
+def test_overlay_onto_its_own_input_is_refused_and_the_input_kept(tmp_path):
+    src = tmp_path / "shot.usda"
+    shutil.copy(TRS, src)
+    before = src.read_bytes()
+    result = run("resample", str(src), "-o", str(src))
+    assert result.exit_code == 2
+    assert "overlay would sublayer itself" in result.output
+    assert src.read_bytes() == before
+
+
+def test_flatten_may_replace_its_own_input(tmp_path):
+    from pxr import Usd
+
+    src = tmp_path / "shot.usda"
+    shutil.copy(TRS, src)
+    result = run("resample", str(src), "-o", str(src), "--usd-layout", "flatten", "--fps", "12")
+    assert result.exit_code == 0, result.output
+    stage = Usd.Stage.Open(str(src))
+    assert not stage.GetRootLayer().subLayerPaths
+    assert stage.GetPrimAtPath("/World/Ground").IsValid()  # static prims survive the flatten
