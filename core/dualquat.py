@@ -23,6 +23,7 @@ import numpy as np
 
 from .errors import KeybakeError
 from .quaternion import (
+    axis_angle_from_quat,
     quat_conjugate, quat_multiply, quat_rotate, quat_slerp, matrix_from_quat,
 )
 
@@ -184,15 +185,9 @@ def screw_translation(axis, angle, t, u) -> np.ndarray:
 
 
 def _relative(q0, t0, q1, t1):
-    """``σ0⁻¹ σ1`` as (q, t), on the short path; plus its axis and angle."""
-    qd = quat_multiply(quat_conjugate(q0), q1)
-    qd = np.where(qd[..., :1] < 0, -qd, qd)
-    td = quat_rotate(quat_conjugate(q0), t1 - t0)
-    v = qd[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, qd[..., 0])
-    axis = np.where((s > 0)[..., None], v / np.where(s > 0, s, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
-    return qd, td, axis, angle
+    """Axis, angle (short path) and translation of ``σ0⁻¹ σ1``, in σ0's frame."""
+    axis, angle = axis_angle_from_quat(quat_multiply(quat_conjugate(q0), q1))
+    return axis, angle, quat_rotate(quat_conjugate(q0), t1 - t0)
 
 
 def dq_sclerp(dq0, dq1, u, *, shortest_path: bool = True) -> np.ndarray:
@@ -226,7 +221,7 @@ def sclerp_quat_translation(q0, t0, q1, t1, u):
     ``q0·q1 >= 0`` is assumed (sign-continuous keys).
     """
     u = np.asarray(u, dtype=np.float64)
-    qd, td, axis, angle = _relative(q0, t0, q1, t1)
+    axis, angle, td = _relative(q0, t0, q1, t1)
     q = quat_slerp(q0, q1, u, shortest_path=False)
     t = t0 + quat_rotate(q0, screw_translation(axis, angle, td, u))
     return q, t

@@ -14,7 +14,28 @@ import warnings
 __all__ = ["KeybakeError", "KeybakeWarning", "warn", "located"]
 
 
-class KeybakeError(Exception):
+class _Located:
+    """FILE, WHERE and WHAT of a message, printed as ``FILE: WHERE: WHAT``."""
+
+    def __init__(self, what: str, *, file: str | None = None, where: str | None = None):
+        super().__init__(what)
+        self.what = what
+        self.file = file
+        self.where = where
+
+    def with_context(self, *, file: str | None = None, where: str | None = None):
+        """Fill in FILE / WHERE if not already known, and return self."""
+        if self.file is None:
+            self.file = file
+        if self.where is None:
+            self.where = where
+        return self
+
+    def __str__(self) -> str:
+        return ": ".join(p for p in (self.file, self.where, self.what) if p)
+
+
+class KeybakeError(_Located, Exception):
     """A job that cannot be done: bad input, bad options, unwritable output.
 
     Parameters
@@ -27,43 +48,9 @@ class KeybakeError(Exception):
         A JSON pointer, ``line:column``, prim path and time, or track name.
     """
 
-    def __init__(self, what: str, *, file: str | None = None, where: str | None = None):
-        super().__init__(what)
-        self.what = what
-        self.file = file
-        self.where = where
 
-    def with_context(self, *, file: str | None = None, where: str | None = None) -> "KeybakeError":
-        """Fill in FILE / WHERE if not already known, and return self."""
-        if self.file is None:
-            self.file = file
-        if self.where is None:
-            self.where = where
-        return self
-
-    def __str__(self) -> str:
-        return ": ".join(p for p in (self.file, self.where, self.what) if p)
-
-
-class KeybakeWarning(UserWarning):
-    """Something was repaired or dropped; the job still ran."""
-
-    def __init__(self, what: str, *, file: str | None = None, where: str | None = None):
-        super().__init__(what)
-        self.what = what
-        self.file = file
-        self.where = where
-
-    def with_context(self, *, file: str | None = None, where: str | None = None) -> "KeybakeWarning":
-        """Fill in FILE / WHERE if not already known, and return self."""
-        if self.file is None:
-            self.file = file
-        if self.where is None:
-            self.where = where
-        return self
-
-    def __str__(self) -> str:
-        return ": ".join(p for p in (self.file, self.where, self.what) if p)
+class KeybakeWarning(_Located, UserWarning):
+    """Something was repaired or dropped; the job still ran (same parts as :class:`KeybakeError`)."""
 
 
 def warn(what: str, *, file: str | None = None, where: str | None = None, pointer: str | None = None) -> None:
