@@ -36,7 +36,13 @@ def _targets(inputs, output, out_dir, output_format):
             raise click.UsageError("-o and --out-dir are exclusive")
         if not os.path.isdir(out_dir):
             raise click.UsageError(f"--out-dir {out_dir!r}: expected an existing folder")
-        return [(i, _batch_target(i, out_dir, output_format)) for i in inputs]
+        pairs = [(i, _batch_target(i, out_dir, output_format)) for i in inputs]
+        seen = {}
+        for src, dst in pairs:
+            if dst in seen:
+                raise click.UsageError(f"{seen[dst]} and {src} would both be written to {dst}; expected distinct names")
+            seen[dst] = src
+        return pairs
     if len(inputs) != 1:
         raise click.UsageError(f"expected one INPUT with -o, got {len(inputs)} (use --out-dir for a batch)")
     if not output:

@@ -43,3 +43,16 @@ def test_flatten_may_replace_its_own_input(tmp_path):
     stage = Usd.Stage.Open(str(src))
     assert not stage.GetRootLayer().subLayerPaths
     assert stage.GetPrimAtPath("/World/Ground").IsValid()  # static prims survive the flatten
+
+
+def test_batch_refuses_two_inputs_that_would_share_an_output(tmp_path):
+    src = os.path.join(HERE, "..", "fixtures", "examples", "arm.json")
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        shutil.copy(src, tmp_path / sub / "arm.json")
+    (tmp_path / "out").mkdir()
+    result = run("resample", str(tmp_path / "a" / "arm.json"), str(tmp_path / "b" / "arm.json"),
+                 "--out-dir", str(tmp_path / "out"))
+    assert result.exit_code == 2
+    assert "would both be written to" in result.output
+    assert not any((tmp_path / "out").iterdir())  # refused before anything was written
