@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import warnings
 
-__all__ = ["KeybakeError", "KeybakeWarning", "warn", "located"]
+__all__ = ["KeybakeError", "KeybakeWarning", "warn"]
 
 
 class _Located:
@@ -63,18 +63,3 @@ def warn(what: str, *, file: str | None = None, where: str | None = None, pointe
     if pointer is not None:
         w.pointer = pointer
     warnings.warn(w, stacklevel=2)
-
-
-class located:
-    """Context manager that stamps FILE / WHERE onto escaping KeybakeErrors."""
-
-    def __init__(self, *, file: str | None = None, where: str | None = None):
-        self.file, self.where = file, where
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if isinstance(exc, KeybakeError):
-            exc.with_context(file=self.file, where=self.where)
-        return False

@@ -69,9 +69,6 @@ class Query:
     first: np.ndarray
     last: np.ndarray
 
-    def take(self, sl: slice) -> "Query":
-        return Query(self.i0[sl], self.i1[sl], self.u[sl], self.first[sl], self.last[sl])
-
 
 def _track_euler(track):
     if track.euler is not None:
