@@ -17,15 +17,13 @@ from typing import Callable
 
 import numpy as np
 
-from .dualquat import screw_translation, dq_from_quat_translation, dq_normalize, quat_translation_from_dq
+from .dualquat import dq_from_quat_translation, dq_normalize, quat_translation_from_dq, sclerp_quat_translation
 from .euler import euler_from_quat, quat_from_euler
-from .quaternion import quat_conjugate, quat_multiply, quat_make_continuous, quat_rotate
+from .quaternion import quat_conjugate, quat_multiply, quat_make_continuous, quat_rotate, quat_slerp, SLERP_EPS
 from .errors import KeybakeError
 
 __all__ = ["Keys", "Query", "METHODS", "register_method", "build_keys", "build_query"]
 
-#: Below this arc on S^3 (radians) slerp uses its linear limit.
-SLERP_EPS = 1e-12
 
 
 @dataclass(frozen=True)
@@ -176,19 +174,6 @@ def _unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def slerp_rotation(keys: Keys, q: Query) -> np.ndarray:
-    """Slerp between bracketing keys (already on the short arc), shape (M, 4)."""
-    q0 = keys.rotation[q.i0]
-    q1 = keys.rotation[q.i1]
-    # arc per interval would need one more gather; computing it per sample is as cheap
-    theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
-    small = theta < SLERP_EPS
-    inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
-    w0 = np.where(small, 1.0 - q.u, np.sin((1.0 - q.u) * theta) * inv_sin)
-    w1 = np.where(small, q.u, np.sin(q.u * theta) * inv_sin)
-    return _unit(w0[:, None] * q0 + w1[:, None] * q1)
-
-
 # -- fast slerp / screw: precompute per key interval, gather once per sample --
 #
 # Interval i runs from key i to key next[i] (the Query's i1 for every sample
@@ -291,7 +276,7 @@ def _fast_method(screw: bool, fallback: Callable) -> Callable:
 def _method_slerp_plain(keys: Keys, q: Query):
     """Slerp rotation (nlerp below SLERP_EPS), linear translation and scale."""
     t, s = _linear_ts(keys, q)
-    return t, slerp_rotation(keys, q), s, None
+    return t, quat_slerp(keys.rotation[q.i0], keys.rotation[q.i1], q.u, shortest_path=False), s, None
 
 
 def method_nlerp(keys: Keys, q: Query):
@@ -303,18 +288,11 @@ def _method_screw_plain(keys: Keys, q: Query):
     """ScLERP σ0(σ0⁻¹σ1)^u: slerped rotation, translation along the screw."""
     q0, q1 = keys.rotation[q.i0], keys.rotation[q.i1]
     t0, t1 = keys.translation[q.i0], keys.translation[q.i1]
-    e = _unit_scale(t0, t1)
-    t0, t1 = np.ldexp(t0, -e[:, None]), np.ldexp(t1, -e[:, None])
-    rel = quat_multiply(quat_conjugate(q0), q1)  # w >= 0: keys are sign-continuous
-    v = rel[:, 1:]
-    sin_half = np.linalg.norm(v, axis=1)
-    angle = 2.0 * np.arctan2(sin_half, rel[:, 0])
-    axis = np.where((sin_half > 0)[:, None], v / np.where(sin_half > 0, sin_half, 1.0)[:, None], np.array([1.0, 0.0, 0.0]))
-    local = quat_rotate(quat_conjugate(q0), t1 - t0)
-    t = t0 + quat_rotate(q0, screw_translation(axis, angle, local, q.u))
+    e = _unit_scale(t0, t1)[:, None]  # keys are sign-continuous: q0·q1 >= 0
+    rot, t = sclerp_quat_translation(q0, np.ldexp(t0, -e), q1, np.ldexp(t1, -e), q.u)
     with np.errstate(over="ignore"):  # a screw path can leave the doubles; evaluate() refuses that
-        t = np.ldexp(t, e[:, None])
-    return t, slerp_rotation(keys, q), _lerp(keys.scale, q.i0, q.i1, q.u), None
+        t = np.ldexp(t, e)
+    return t, rot, _lerp(keys.scale, q.i0, q.i1, q.u), None
 
 
 def method_dlb(keys: Keys, q: Query):
