@@ -80,7 +80,7 @@ def trs_from_matrix(m):
         raise KeybakeError(f"matrix: expected shape (n, 4, 4), got {m.shape}")
     if not np.all(np.isfinite(m)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(m), axis=(1, 2)))[0])
-        raise KeybakeError("matrix: expected finite numbers, got NaN or Inf", where=f"key {bad}")
+        raise KeybakeError("expected finite numbers, got NaN or Inf", channel="matrix", key=bad)
     a = m[:, :3, :3]
     scale = np.linalg.norm(a, axis=1)  # column lengths: the scale when there is no shear
     rot = a / np.where(scale > 0, scale, 1.0)[:, None, :]
@@ -102,8 +102,8 @@ def _polar(a, keys):
     if np.any(singular):
         i = int(np.flatnonzero(singular)[0])
         raise KeybakeError(
-            f"matrix: singular 3x3 part (zero scale), expected an invertible one; smallest singular value {sv[i, -1]:g}",
-            where=f"key {int(keys[i])}",
+            f"singular 3x3 part (zero scale), expected an invertible one; smallest singular value {sv[i, -1]:g}",
+            channel="matrix", key=int(keys[i]),
         )
     mirror = np.ones((len(a), 3))
     negative = np.linalg.slogdet(a)[0] < 0  # the sign without overflow (entries near 1e308)

@@ -28,9 +28,7 @@ UNIT_TOL = 1e-6
 
 
 def _channel_error(what: str, label: str, channel: str, key: int | None = None) -> KeybakeError:
-    err = KeybakeError(f"{channel}{'' if key is None else f'[{key}]'}: {what}", where=label)
-    err.pointer = channel if key is None else f"{channel}/{key}"  # for readers with JSON pointers
-    return err
+    return KeybakeError(what, track=label, channel=channel, key=key)
 
 
 def _num(x) -> str:
@@ -134,7 +132,7 @@ class Track:
         self._check_rotation_and_scale(zero_scale_ok=baked)
         if self.euler is not None:
             if self.euler_order is None:
-                raise KeybakeError("euler angles given without an order", where=label)
+                raise KeybakeError("euler angles given without an order", track=label)
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
     def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
@@ -149,9 +147,9 @@ class Track:
         off = np.abs(norm - 1.0) > UNIT_TOL
         if np.any(off):
             i = _first(off)
-            warn(f"rotation[{i}]: non-unit quaternion (length {norm[i]:.9g}) normalised"
-                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", where=self.label,
-                 pointer=f"rotation/{i}")
+            warn(f"non-unit quaternion (length {norm[i]:.9g}) normalised"
+                 f"{f' (and {off.sum() - 1} more)' if off.sum() > 1 else ''}", track=self.label,
+                 channel="rotation", key=i)
             rot = scaled / np.linalg.norm(scaled, axis=1)[:, None]
             rot.setflags(write=False)
             object.__setattr__(self, "rotation", rot)
@@ -235,7 +233,7 @@ class Animation:
         seen = set()
         for t in tracks:
             if t.label in seen:
-                raise KeybakeError(f"duplicate track {t.label!r}: expected unique track names", where=t.label)
+                raise KeybakeError(f"duplicate track {t.label!r}: expected unique track names", track=t.label)
             seen.add(t.label)
 
     def replace(self, **changes) -> "Animation":

@@ -144,8 +144,7 @@ def _rotation(raw: dict, ptr: str, n: int, label: str):
         try:
             t, q, s, sheared = trs_from_matrix(m)
         except KeybakeError as e:
-            what = e.what[len("matrix: "):] if e.what.startswith("matrix: ") else e.what
-            raise KeybakeError(what, where=f"{ptr}/matrix/{e.where.split()[-1]}") from None
+            raise KeybakeError(e.what, pointer=f"{ptr}/matrix/{e.key}") from None
         if sheared.any():
             i = int(np.flatnonzero(sheared)[0])
             warn(f"shear dropped from {int(sheared.sum())} matrix key(s)", where=f"{ptr}/matrix/{i}")
@@ -163,14 +162,13 @@ def _track(raw: dict, i: int) -> Track:
     channels.update({k: v for k, v in extra.items() if k in ("translation", "scale")})
     def locate(e):
         """Point an error or warning from the model at the JSON value."""
-        sub = getattr(e, "pointer", None)
-        if sub and sub.startswith("rotation") and "euler" in raw:
-            sub = "euler/degrees" + sub[len("rotation"):]
-        elif sub and sub.startswith("rotation") and "axisAngle" in raw:
-            sub = "axisAngle" + sub[len("rotation"):]
-        e.where = f"{ptr}/{sub}" if sub else ptr
-        e.what = e.what.split(": ", 1)[-1] if sub else e.what
-        return e
+        channel = e.channel
+        if channel == "rotation" and "euler" in raw:
+            channel = "euler/degrees"
+        elif channel == "rotation" and "axisAngle" in raw:
+            channel = "axisAngle"
+        parts = [ptr] + ([channel] if channel else []) + ([str(e.key)] if e.key is not None else [])
+        return e.with_context(pointer="/".join(parts))
 
     try:
         with warnings.catch_warnings(record=True) as caught:

@@ -208,10 +208,7 @@ def _xform_track(prim, file: str, parent: str | None) -> Track | None:
     try:
         translation, rotation, scale, sheared = trs_from_matrix(np.swapaxes(rows, 1, 2))
     except KeybakeError as exc:
-        key = re.match(r"key (\d+)", exc.where or "")
-        exc.where = f"{path} t={times[int(key.group(1))]:g}" if key else path
-        exc.file = file
-        raise
+        raise exc.with_context(file=file, track=path, time=None if exc.key is None else float(times[exc.key]))
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
         warn(f"shear dropped at {int(sheared.sum())} of {len(times)} keys (the local matrix is not T·R·S)",
