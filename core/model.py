@@ -89,6 +89,13 @@ class Track:
     source : str
         How the rotation was given ("quaternion", "euler", "axisAngle",
         "matrix", or a USD op description); informational.
+    origin : object, optional
+        The source's own evaluation of this track (``--method source``), set
+        by readers whose format defines how it plays between keys (USD, glTF):
+        an object with ``evaluate(times) -> (translation (m, 3), rotation
+        (m, 4) w first, scale (m, 3))`` at any time codes.  It must be
+        picklable (hold a file path, not an open stage).  None for JSON,
+        whose source interpolation is slerp.
 
     baked : bool, init-only
         True for sampled output (:meth:`with_keys`): interpolating a scale
@@ -108,6 +115,7 @@ class Track:
     euler: np.ndarray | None = None
     euler_order: str | None = None
     source: str = "quaternion"
+    origin: Any = field(default=None, compare=False, repr=False)
     baked: dataclasses.InitVar[bool] = False
 
     def __post_init__(self, baked=False):

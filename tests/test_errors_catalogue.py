@@ -261,7 +261,7 @@ def test_sample_guard_library_level():
     anim = loads_json(doc_bytes(good()))
     with pytest.raises(keybake.KeybakeError) as e:
         keybake.resample(anim, end=1e18)
-    assert e.value.where == "--max-samples"
+    assert e.value.location() == "--max-samples"
     assert "1e+18 samples" in e.value.what and "--max-samples" in e.value.what
 
 

@@ -307,7 +307,7 @@ def test_fuzz_sample_times(start, end, step, times, keys, tracks, limit):
         out = sample_times(start=start, end=end, step=None if times is not None else step, times=times,
                            key_times=keys, tracks=tracks, max_samples=limit)
     except KeybakeError as e:
-        assert e.where and e.where.startswith("--") and e.what, (e.where, e.what)
+        assert e.location() and e.location().startswith("--") and e.what, (e.location(), e.what)
         return
     assert out.ndim == 1 and out.size * max(tracks, 1) <= limit
     assert np.all(np.isfinite(out)) and np.all(np.diff(out) > 0)
@@ -338,7 +338,7 @@ def test_fuzz_keys_are_what_was_given(v, degrees):
         try:
             anim = loads_json(doc_bytes(doc))
         except KeybakeError as e:
-            assert "non-zero quaternion" in e.what and e.where == "/tracks/0/rotation/0"  # length < 1e-12
+            assert "non-zero quaternion" in e.what and e.location() == "/tracks/0/rotation/0"  # length < 1e-12
             return
     q = anim.tracks[0].rotation[0]
     assert np.allclose(q, _unit_longdouble(v), atol=1e-12), (q, v)

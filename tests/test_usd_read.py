@@ -191,7 +191,7 @@ def test_singular_key_is_an_error_naming_prim_and_time(tmp_path):
     path = _transform_stage(tmp_path, [(0, Gf.Matrix4d(1)), (3, flat)])
     with pytest.raises(KeybakeError) as err:
         read_usd(path)
-    assert err.value.file == path and err.value.where == "/World/M t=3"
+    assert err.value.file == path and err.value.location() == "/World/M t=3"
 
 
 def test_negative_determinant_becomes_negative_scale(tmp_path):
@@ -212,7 +212,7 @@ def test_skel_array_length_mismatch_is_an_error(tmp_path):
     stage.Save()
     with pytest.raises(KeybakeError) as err:
         read_usd(path)
-    assert err.value.file == path and "/Anim translations t=4" in err.value.where
+    assert err.value.file == path and "/Anim translations t=4" in err.value.location()
     assert "expected 2" in err.value.what
 
 

@@ -17,33 +17,12 @@ import shutil
 import stat
 import sys
 import tempfile
-from dataclasses import dataclass
-from typing import BinaryIO, Callable, Optional
 
 from ..errors import KeybakeError, warn
 from ..model import Animation
+from .base import Format, Option
 
-__all__ = ["Format", "register", "format_for", "load", "save", "atomic_output", "check_destination", "FORMATS"]
-
-
-@dataclass(frozen=True)
-class Format:
-    """One file format.
-
-    read(path, **options) -> Animation
-    write(animation, tmp_path, *, final_path, **options) -> None
-        ``tmp_path`` has the same extension as ``final_path``.
-    loads(data: bytes, label: str, **options) -> Animation, optional
-    dumps(animation, **options) -> bytes, optional
-    """
-
-    name: str
-    extensions: tuple
-    read: Callable
-    write: Callable
-    loads: Optional[Callable] = None
-    dumps: Optional[Callable] = None
-    stdio_extension: str = ""
+__all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination", "FORMATS"]
 
 
 FORMATS: dict[str, Format] = {}

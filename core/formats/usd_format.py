@@ -207,8 +207,10 @@ def _xform_track(prim, file: str, parent: str | None) -> Track | None:
     rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
     try:
         translation, rotation, scale, sheared = trs_from_matrix(np.swapaxes(rows, 1, 2))
-    except KeybakeError as exc:
-        raise exc.with_context(file=file, track=path, time=None if exc.key is None else float(times[exc.key]))
+    except KeybakeError as exc:  # the key index of a prim is its time
+        time = None if exc.key is None else float(times[exc.key])
+        exc.channel = exc.key = None
+        raise exc.with_context(file=file, track=path, time=time)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
         warn(f"shear dropped at {int(sheared.sum())} of {len(times)} keys (the local matrix is not T·R·S)",
