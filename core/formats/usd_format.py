@@ -38,6 +38,7 @@ import os
 import re
 
 import numpy as np
+import orjson
 from pxr import Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils
 
 from ..errors import KeybakeError, warn
@@ -341,13 +342,14 @@ def _fmt_double(values) -> list:
 
 
 def _fmt_float(values) -> list:
-    """Text of each value rounded to float32 (9 significant digits round-trip a float32)."""
-    f32 = np.ascontiguousarray(values, dtype=np.float32).ravel().tolist()
-    return list(map("{:.9g}".format, f32))
+    """Shortest round-trip text of each value rounded to float32 (orjson's float32 digits, as numpy's ``str``)."""
+    f32 = np.ascontiguousarray(values, dtype=np.float32).ravel()
+    return orjson.dumps(f32, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].decode().split(",") if f32.size else []
 
 
 def _fmt_half(values) -> list:
-    return list(map(float.__repr__, np.ascontiguousarray(values, dtype=np.float16).astype(np.float64).ravel().tolist()))
+    """Shortest round-trip text of each value rounded to float16 (numpy's ``str``, e.g. ``0.1``)."""
+    return list(map(str, np.ascontiguousarray(values, dtype=np.float16).ravel()))
 
 
 def _time_samples(type_name: str, name: str, times, values, fmt, shape: tuple, indent: str) -> str:
