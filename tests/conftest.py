@@ -1,8 +1,9 @@
 """Shared pytest configuration for keybake's tests.
 
-``pytest --update-golden`` rewrites the expected outputs of the golden-file
-cases under ``fixtures/golden/`` (see tests/test_golden.py); without it the
-golden test only compares.
+``python -m pytest --update-golden`` first rewrites every golden file (the
+JSON CLI cases under ``fixtures/golden/`` and the USD bakes under
+``fixtures/usd/golden/``, see tests/goldens.py), then runs the tests as
+usual; without it the golden tests only compare, byte for byte.
 """
 from __future__ import annotations
 
@@ -18,17 +19,18 @@ from helpers import unit_quats, tracks_strategy  # noqa: E402,F401  (re-exported
 
 def pytest_addoption(parser):
     parser.addoption("--update-golden", action="store_true", default=False,
-                     help="Rewrite fixtures/golden/*/expected.json from the current CLI output.")
+                     help="Rewrite every golden file (fixtures/golden/*/expected.json, fixtures/usd/golden/*.usda, "
+                          "fixtures/golden/platform.json) from the current CLI output before the tests run.")
 
 
 def pytest_configure(config):
+    if config.getoption("--update-golden"):
+        import goldens
+
+        written = goldens.regenerate()
+        print(f"--update-golden: wrote {len(written)} golden files", file=sys.stderr)
     config.addinivalue_line("markers", "packaging: builds/installs keybake into a temporary venv "
                             "(runs in the normal suite; deselect with -m 'not packaging')")
-
-
-@pytest.fixture
-def update_golden(request) -> bool:
-    return bool(request.config.getoption("--update-golden"))
 
 
 @pytest.fixture

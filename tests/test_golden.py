@@ -5,12 +5,13 @@ Each folder ``fixtures/golden/<case>/`` holds
 * ``case.json``: ``{"description": ..., "args": [CLI args after "keybake"],
   "stdin": optional file name fed to standard input}``;
 * ``input.json``: the animation the args refer to;
-* ``expected.json``: the output, compared NUMERICALLY (``np.allclose``,
-  atol 1e-9 per channel) with a readable diff on failure.
+* ``expected.json``: the output, compared BYTE FOR BYTE (a readable numeric
+  diff is shown on failure).
 
-Regenerate the expected files (after checking that a change is intended) with::
+Regenerate every golden file, JSON and USD (after checking that a change is
+intended) with::
 
-    python -m pytest tests/test_golden.py --update-golden
+    python -m pytest --update-golden
 
 A regenerated golden cannot hide a bug: ``test_golden_expected_output_agrees_with_oracle``
 checks every expected file against the independent reference in
@@ -21,55 +22,19 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from helpers import FIXTURES, assert_track_matches, oracle_evaluate, oracle_keys, oracle_sample_times
+from goldens import JSON_GOLDEN as GOLDEN, json_case as _case, json_cases, platform_differences, run_json_case
+from helpers import assert_track_matches, oracle_evaluate, oracle_keys, oracle_sample_times
 
-GOLDEN = os.path.join(FIXTURES, "golden")
-CASES = sorted(d for d in os.listdir(GOLDEN) if os.path.isfile(os.path.join(GOLDEN, d, "case.json")))
+CASES = json_cases()
 ATOL = 1e-9
+#: Differences below this are last-digit arithmetic (numpy's CPU-specific float64 code paths), not behaviour.
+LAST_DIGITS_ATOL = 1e-12
 CHANNELS = ("translation", "rotation", "scale")
-
-
-def _case(name):
-    with open(os.path.join(GOLDEN, name, "case.json")) as f:
-        return json.load(f)
-
-
-def _keybake_exe():
-    exe = os.path.join(os.path.dirname(sys.executable), "keybake")
-    return exe if os.path.exists(exe) else shutil.which("keybake")
-
-
-def run_case(name) -> bytes:
-    """Run one case's CLI args in its folder; return stdout bytes."""
-    case = _case(name)
-    folder = os.path.join(GOLDEN, name)
-    stdin = None
-    if case.get("stdin"):
-        with open(os.path.join(folder, case["stdin"]), "rb") as f:
-            stdin = f.read()
-    if stdin is not None:
-        # stdin/stdout through a real process of the installed console script
-        proc = subprocess.run([_keybake_exe(), *case["args"]], input=stdin, cwd=folder, capture_output=True, timeout=60)
-        assert proc.returncode == 0, proc.stderr.decode()
-        return proc.stdout
-    from keybake.cli.main import cli
-
-    cwd = os.getcwd()
-    os.chdir(folder)
-    try:
-        result = CliRunner().invoke(cli, case["args"], catch_exceptions=False)
-    finally:
-        os.chdir(cwd)
-    assert result.exit_code == 0, result.output
-    return result.stdout_bytes
+run_case = run_json_case
 
 
 def numeric_diff(expected: dict, got: dict, atol=ATOL) -> list[str]:
@@ -97,17 +62,26 @@ def numeric_diff(expected: dict, got: dict, atol=ATOL) -> list[str]:
     return out
 
 
+def assert_same_bytes(label: str, expected: bytes, got: bytes, numeric_problems: list) -> None:
+    """Committed bytes must be reproduced exactly; last-digit arithmetic of another platform is a skip."""
+    if got == expected:
+        return
+    where = platform_differences()
+    if where and not numeric_problems:
+        pytest.skip(f"{label}: same values within {LAST_DIGITS_ATOL:g} but not the same last digits on this platform "
+                    f"({'; '.join(where)}); the goldens were generated elsewhere (fixtures/golden/platform.json)")
+    raise AssertionError(f"{label}: output differs from the committed golden bytes "
+                         f"(python -m pytest --update-golden regenerates; read the diff):\n"
+                         + "\n".join(numeric_problems or ["(only in the last digits or the formatting)"]))
+
+
 @pytest.mark.parametrize("name", CASES)
-def test_golden_case_output_matches_expected(name, update_golden):
+def test_golden_case_output_matches_expected(name):
     got_bytes = run_case(name)
-    path = os.path.join(GOLDEN, name, "expected.json")
-    if update_golden:
-        with open(path, "wb") as f:
-            f.write(got_bytes)
-    with open(path) as f:
-        expected = json.load(f)
-    problems = numeric_diff(expected, json.loads(got_bytes))
-    assert not problems, f"{name}: {_case(name)['description']}\n" + "\n".join(problems)
+    with open(os.path.join(GOLDEN, name, "expected.json"), "rb") as f:
+        expected_bytes = f.read()
+    problems = numeric_diff(json.loads(expected_bytes), json.loads(got_bytes), atol=LAST_DIGITS_ATOL)
+    assert_same_bytes(f"{name}: {_case(name)['description']}", expected_bytes, got_bytes, problems)
 
 
 def _arg(args, flag, default):

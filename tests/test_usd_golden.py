@@ -1,7 +1,9 @@
 """Golden baked USD outputs: re-bake every case of fixtures/usd/golden/cases.json
-and compare with the checked-in golden NUMERICALLY (both parsed with pxr).
+and compare with the checked-in golden BYTE FOR BYTE; on a difference, the
+readable report comes from a numeric comparison of both layers parsed with pxr.
 
-Regenerate with ``python fixtures/usd/make_golden.py`` (see its docstring).
+Regenerate every golden file, JSON and USD, with ``python -m pytest --update-golden``
+(tests/goldens.py builds them).
 The same cases are checked against OpenUSD's own evaluation of the inputs in
 tests/test_usd_e2e.py (``test_golden_case_matches_oracle``), so a wrong
 golden cannot pass here silently.
@@ -14,7 +16,8 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf
 
-from usdhelpers import GOLDEN, fx, load_cases, run
+from goldens import bake_usd_case, platform_differences
+from usdhelpers import GOLDEN, load_cases
 
 CASES = load_cases()
 #: Absolute tolerance by scalar type of the authored value.
@@ -119,14 +122,19 @@ def compare_layers(expected_path: str, got_path: str) -> list:
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_rebake_matches_golden(tmp_path, case):
-    spec = CASES[case]
     golden = os.path.join(GOLDEN, f"{case}.usda")
-    assert os.path.exists(golden), f"missing golden {golden}: run python fixtures/usd/make_golden.py"
+    assert os.path.exists(golden), f"missing golden {golden}: run python -m pytest --update-golden"
     out = tmp_path / f"{case}.usda"
-    run("resample", fx(spec["input"]), "-o", out, *spec["args"])
+    bake_usd_case(case, out)
+    got, expected = out.read_bytes(), open(golden, "rb").read()
+    if got == expected:
+        return
     diffs = compare_layers(golden, str(out))
-    assert not diffs, f"{case} differs from its golden (python fixtures/usd/make_golden.py regenerates):\n" + \
-        "\n".join(diffs)
+    if platform_differences() and not diffs:
+        pytest.skip(f"{case}: same values within tolerance but not the same last digits on this platform "
+                    f"({'; '.join(platform_differences())}); see fixtures/golden/platform.json")
+    raise AssertionError(f"{case} differs from its committed golden bytes (python -m pytest --update-golden "
+                         "regenerates; read the diff):\n" + "\n".join(diffs or ["(only the text differs)"]))
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
