@@ -1,6 +1,6 @@
 """USD entries of the error catalogue (issue 4).
 
-The USD reader lives in ``keybake.formats.usd_format``; until it is merged
+The USD reader lives in ``keybake.formats.usd``; until it is merged
 these tests skip.  The bad files are generated in ``tmp_path`` with pxr.
 """
 from __future__ import annotations
@@ -16,8 +16,8 @@ except ImportError:  # pragma: no cover
     from .errorcases import PRECIOUS, assert_one_error, assert_untouched, doc_bytes, good, run_cli, snapshot
 
 pxr = pytest.importorskip("pxr")
-if importlib.util.find_spec("keybake.formats.usd_format") is None:
-    pytest.skip("keybake.formats.usd_format is not merged yet", allow_module_level=True)
+if importlib.util.find_spec("keybake.formats.usd") is None:
+    pytest.skip("keybake.formats.usd is not merged yet", allow_module_level=True)
 
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
@@ -95,7 +95,7 @@ def test_bad_usd_input(tmp_path, case, out):
 
 def test_usd_write_failure_leaves_output_untouched(tmp_path, monkeypatch):
     """A USD writer that fails half-way leaves the old layer as it was."""
-    from keybake.formats import FORMATS, usd_format
+    from keybake.formats import FORMATS
 
     (tmp_path / "in.json").write_bytes(doc_bytes(good()))
     dst = snapshot(tmp_path, "out.usda")

@@ -18,10 +18,9 @@ import scipy.linalg
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 from scipy.spatial.transform import Rotation, Slerp
 
-from keybake.formats.usd_format import validation_errors
 from usdhelpers import (GOLDEN, POS_TOL, ROT_TOL_DEG, assert_transforms_close, bake_json, fx, load_cases,
                         open_baked, run, split, tracks_by_key, transform_errors, trs_matrices, usd_key_times,
-                        usd_local)
+                        usd_local, validation_errors)
 
 CASES = load_cases()
 XFORM_FIXTURES = ["trs", "euler", "pivot", "matrix", "nested", "offset", "fps48"]
@@ -470,10 +469,10 @@ def test_golden_dir_has_a_golden_per_fixture():
 
 
 def test_importing_the_usd_format_first_keeps_json_available(tmp_path):
-    """Regression: ``import keybake.formats.usd_format`` first used to hide the JSON format."""
+    """Regression: importing the USD writer module first used to hide the JSON format."""
     import subprocess
     import sys
-    code = ("import keybake.formats.usd_format, keybake, sys; "
+    code = ("import keybake.formats.usd.write, keybake, sys; "
             "keybake.save(keybake.load(sys.argv[1]), sys.argv[2])")
     subprocess.run([sys.executable, "-c", code, fx("trs.usda"), str(tmp_path / "k.json")], check=True)
     with open(tmp_path / "k.json") as f:

@@ -10,7 +10,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
 from keybake.errors import KeybakeError, KeybakeWarning
-from keybake.formats.usd_format import read_usd
+from keybake.formats.usd.read import read_usd
 from keybake.matrix import matrix_from_trs
 
 FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures", "usd")
@@ -212,7 +212,7 @@ def test_skel_array_length_mismatch_is_an_error(tmp_path):
     stage.Save()
     with pytest.raises(KeybakeError) as err:
         read_usd(path)
-    assert err.value.file == path and "/Anim translations t=4" in err.value.location()
+    assert err.value.file == path and err.value.location() == "/Anim: translations t=4"
     assert "expected 2" in err.value.what
 
 

@@ -8,7 +8,9 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from keybake.errors import KeybakeError
-from keybake.formats.usd_format import read_usd, validation_errors, write_usd
+from keybake.formats.usd.read import read_usd
+from keybake.formats.usd.write import write_usd
+from usdhelpers import validation_errors
 from keybake.matrix import matrix_from_trs
 from keybake.model import Animation, Track
 from keybake.euler import quat_from_euler

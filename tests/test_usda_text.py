@@ -6,7 +6,7 @@ import pytest
 from pxr import Gf, Sdf
 
 from keybake.errors import KeybakeError
-from keybake.formats.usda_text import format_doubles, time_samples
+from keybake.formats.usd.text import format_doubles, time_samples
 
 SPECIAL = np.array([0.0, -0.0, 1.0, -1.0, 0.1, 1 / 3, 1e-7, 1e16, 1e300, -1e-300, 5e-324, 2.0**53, 123456789.0,
                     np.nextafter(1.0, 2.0), np.pi])

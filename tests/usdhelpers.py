@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 from click.testing import CliRunner
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom, UsdUtils
 from scipy.spatial.transform import Rotation
 
 from keybake.cli.main import cli
@@ -129,3 +129,22 @@ def open_baked(path: str, source: str, args) -> Usd.Stage:
     if "--usd-layout" in args and args[args.index("--usd-layout") + 1] == "delta":
         return composed_delta(path, source)
     return Usd.Stage.Open(path)
+
+
+def validation_errors(path: str) -> list:
+    """OpenUSD validation findings (``[(type, message), ...]``) for the stage at ``path``.
+
+    Uses ``UsdUtils.ComplianceChecker`` where the installed OpenUSD still has
+    it, else every registered ``UsdValidation`` validator (26.x replaced the
+    checker with that framework).
+    """
+    checker = getattr(UsdUtils, "ComplianceChecker", None)
+    if checker is not None:  # pragma: no cover - older usd-core
+        c = checker()
+        c.CheckCompliance(str(path))
+        return [("Error", e) for e in c.GetErrors()] + [("Failed", e) for e in c.GetFailedChecks()]
+    from pxr import UsdValidation
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    stage = Usd.Stage.Open(str(path))
+    found = UsdValidation.ValidationContext(validators).Validate(stage)
+    return [(str(e.GetType()), e.GetMessage()) for e in found]

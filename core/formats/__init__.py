@@ -33,32 +33,8 @@ def register(fmt: Format) -> Format:
     return fmt
 
 
-USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
-
-
-def _usd_call(name: str):
-    """A stand-in that imports the USD module (and pxr, ~0.5 s) only when used."""
-
-    def call(*args, **kwargs):
-        from . import usd_format
-
-        return getattr(usd_format, name)(*args, **kwargs)
-
-    return call
-
-
-def _ensure_registered() -> None:
-    # Per format: importing one format module first (e.g. usd_format) must not hide the other.
-    if "json" not in FORMATS:
-        from . import json_format  # noqa: F401
-    if "usd" not in FORMATS:
-        register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"),
-                        write=_usd_call("write_usd"), stdio_extension=".usda"))
-
-
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
     """The :class:`Format` for ``path`` (by extension) or the named ``format``."""
-    _ensure_registered()
     if format:
         key = format.lower().lstrip(".")
         for fmt in FORMATS.values():
@@ -279,3 +255,8 @@ def atomic_output(final_path: str):
         if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
             raise _oserror(exc, label) from None
         raise
+
+
+# Built-in formats, one line each (json_format registers itself on import).
+from . import json_format, usd  # noqa: E402,F401
+register(usd.FORMAT)
