@@ -37,13 +37,19 @@ _PREFIX_CACHE: dict = {}
 #: Half values are formatted as the float64 of the rounded half (orjson has
 #: no float16), which is the half's exact shortest text.
 PRECISION_DTYPES = {"double": np.float64, "float": np.float32, "half": np.float16}
+_HALF_MAX = float(np.finfo(np.float16).max)
 
 
 def _rounded(values, precision: str) -> np.ndarray:
     """``values`` rounded to ``precision``, as an array orjson can format; refuses non-finite values."""
-    a = np.ascontiguousarray(values, dtype=PRECISION_DTYPES[precision])
-    if a.dtype == np.float16:
-        a = a.astype(np.float64)
+    if precision == "half":
+        a = np.ascontiguousarray(values, dtype=np.float64)
+        if a.size and np.max(np.abs(a), initial=0.0) > _HALF_MAX:  # NaN passes here, refused below
+            raise KeybakeError(f"expected values a half can hold (|x| <= {_HALF_MAX:g}), "
+                               f"got {np.max(np.abs(a)):g}")
+        a = a.astype(np.float16).astype(np.float64)
+    else:
+        a = np.ascontiguousarray(values, dtype=PRECISION_DTYPES[precision])
     if a.size and not np.isfinite(a).all():
         raise KeybakeError("internal error: non-finite value in USD output")
     return a
