@@ -201,3 +201,76 @@ def test_link_checker_catches_a_broken_and_an_outside_link(tmp_path):
     page.write_text("[a](missing.md) [b](../../outside.md) [c](https://example.org) [d](there.md#part) "
                     "[e](file:///etc/passwd) `[f](code.md)`\n")
     assert bad_links(str(page), root=str(root)) == ["missing.md", "../../outside.md", "file:///etc/passwd"]
+
+
+# --------------------------------------------------------------------------
+# the messages quoted in docs/errors.md are real
+# --------------------------------------------------------------------------
+
+ERROR_INPUTS = os.path.join(REPO, "fixtures", "docs", "errors")
+
+
+def console_examples(page) -> list:
+    """[(command, [expected stderr lines])] of the ```console blocks of ``page``."""
+    out = []
+    for block in re.findall(r"```console\n(.*?)```", _read(page), re.S):
+        for chunk in re.split(r"^\$ ", block, flags=re.M)[1:]:
+            command, *lines = chunk.rstrip("\n").split("\n")
+            out.append((command, lines))
+    return out
+
+
+ERROR_EXAMPLES = console_examples(os.path.join(DOCS, "errors.md"))
+
+
+def test_errors_page_quotes_enough_examples():
+    assert len(ERROR_EXAMPLES) >= 20
+    assert all(c.startswith("keybake ") for c, _ in ERROR_EXAMPLES)
+
+
+#: Runs each command through keybake's console entry point in ONE process (one start-up for all);
+#: prints [[stderr, exit status], ...] as JSON.
+_DRIVER = """
+import contextlib, io, json, shlex, sys
+from keybake.cli.main import main
+out = []
+for command in json.load(sys.stdin):
+    err = io.StringIO()
+    code = 0
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            main(shlex.split(command)[1:])
+        except SystemExit as e:
+            code = e.code or 0
+    out.append([err.getvalue(), code])
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def error_runs(tmp_path_factory):
+    """{command: (stderr lines, exit status)} for every example, run in a copy of fixtures/docs/errors/."""
+    import shutil
+    import subprocess
+    import sys
+
+    work = tmp_path_factory.mktemp("docs") / "errors"
+    shutil.copytree(ERROR_INPUTS, work)
+    (work / "fixtures").symlink_to(os.path.join(REPO, "fixtures"), target_is_directory=True)
+    commands = [c for c, _ in ERROR_EXAMPLES]
+    proc = subprocess.run([sys.executable, "-c", _DRIVER], input=json.dumps(commands), cwd=work,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    runs = {}
+    for command, (err, code) in zip(commands, json.loads(proc.stdout)):
+        for prefix in {os.path.realpath(work) + os.sep, str(work) + os.sep}:
+            err = err.replace(prefix, "/path/to/")
+        runs[command] = (err.splitlines(), code)
+    return runs
+
+
+@pytest.mark.parametrize("command, expected", ERROR_EXAMPLES, ids=[c for c, _ in ERROR_EXAMPLES])
+def test_errors_page_example_prints_what_the_page_says(command, expected, error_runs):
+    lines, code = error_runs[command]
+    assert lines == expected
+    assert code == (2 if any(line.startswith("keybake: error:") for line in expected) else 0)
