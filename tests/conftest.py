@@ -38,3 +38,10 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(20240611)
+
+
+@pytest.fixture
+def update_golden(request) -> bool:
+    """True under ``--update-golden``.  The families in tests/goldens.py are rebuilt before any test
+    runs; a new family of golden files should register a builder there rather than write from a test."""
+    return bool(request.config.getoption("--update-golden"))

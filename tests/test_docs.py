@@ -274,3 +274,17 @@ def test_errors_page_example_prints_what_the_page_says(command, expected, error_
     lines, code = error_runs[command]
     assert lines == expected
     assert code == (2 if any(line.startswith("keybake: error:") for line in expected) else 0)
+
+
+def test_schema_command_prints_the_shipped_schema():
+    """docs/json-format.md says `keybake schema` prints keybake/schema/keybake.schema.json."""
+    from click.testing import CliRunner
+
+    from keybake.cli.main import cli
+
+    if "schema" not in getattr(cli, "commands", {}):
+        pytest.skip("`keybake schema` is not on this branch yet (docs/json-format.md documents it)")
+    result = CliRunner().invoke(cli, ["schema"])
+    assert result.exit_code == 0, result.output
+    shipped = json.loads(_read(os.path.join(REPO, "core", "schema", "keybake.schema.json")))
+    assert json.loads(result.stdout) == shipped
