@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import KeybakeError
 from .quaternion import (
-    axis_angle_from_quat,
+    SLERP_EPS, long_way_partner,
     quat_conjugate, quat_multiply, quat_rotate, quat_slerp, matrix_from_quat,
 )
 
@@ -122,30 +122,51 @@ def dq_transform_point(dq, v) -> np.ndarray:
 def screw_from_dq(dq):
     """Screw parameters of unit dual quaternions on the short path (``w >= 0``).
 
+    The same parameters as pytransform3d's
+    ``screw_parameters_from_dual_quaternion`` (with the moment ``p × s``
+    instead of the point p): the motion rotates by ``angle`` about the line
+    through p along ``axis`` while sliding ``pitch · angle`` along it.
+
+    **Infinite pitch.** A pure translation (rotation exactly zero) has
+    ``pitch = inf`` (``np.inf``), ``axis`` the translation's direction and
+    ``angle`` the distance ``|t|``, so ``angle · axis`` is the translation;
+    its moment is zero.  The identity is axis (1, 0, 0), angle 0, pitch inf.
+    Any non-zero rotation, however small (1e-13 rad, 1e-300 rad), is a true
+    screw about the rotation's own axis: its pitch ``d/θ`` and its axis
+    point (about ``|t⊥|/θ`` away) grow without bound as θ → 0 but the motion
+    they describe tends to the translation, with no jump to the identity.
+
     Returns
     -------
     axis : ndarray, shape (..., 3)
-        Unit screw axis direction ((1, 0, 0) for pure translations).
+        Unit screw axis direction.
     angle : ndarray, shape (...)
-        Rotation about the axis, radians in [0, π].
+        Rotation about the axis, radians in [0, π]; for a pure translation
+        its length.
     pitch : ndarray, shape (...)
-        Translation along the axis (units, not per radian).
-    moment : ndarray, shape (...,3)
+        Translation along the axis per radian of rotation (units / rad);
+        ``inf`` for a pure translation.
+    moment : ndarray, shape (..., 3)
         ``p × axis`` for a point p on the axis (zero for pure translations).
     """
     q, t = quat_translation_from_dq(dq)
     q = np.where(q[..., :1] < 0, -q, q)
-    v = q[..., 1:]
+    w, v = q[..., 0], q[..., 1:]
     s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, q[..., 0])
-    rotating = angle > SCREW_EPS
-    axis = np.where(rotating[..., None], v / np.where(s > 0, s, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
-    pitch = np.sum(t * axis, axis=-1)
-    t_perp = t - pitch[..., None] * axis
-    # the axis point c solves (I - R) c = t_perp; c = ½ (t_perp + cot(θ/2) axis × t_perp)
-    cot = np.where(rotating, 1.0 / np.tan(np.where(rotating, angle, 1.0) / 2.0), 0.0)
-    point = 0.5 * (t_perp + cot[..., None] * np.cross(axis, t_perp))
-    moment = np.where(rotating[..., None], np.cross(point, axis), 0.0)
+    rotating = s > 0
+    dist = np.linalg.norm(t, axis=-1)
+    safe_s = np.where(rotating, s, 1.0)[..., None]
+    safe_d = np.where(dist > 0, dist, 1.0)[..., None]
+    slide = np.where((dist > 0)[..., None], t / safe_d, np.array([1.0, 0.0, 0.0]))
+    axis = np.where(rotating[..., None], v / safe_s, slide)
+    angle = np.where(rotating, 2.0 * np.arctan2(s, w), dist)
+    along = np.sum(t * axis, axis=-1)
+    with np.errstate(over="ignore"):  # d/θ for θ ~ 1e-310: inf, the limit
+        pitch = np.where(rotating, along / np.where(rotating, angle, 1.0), np.inf)
+        t_perp = t - along[..., None] * axis
+        # p × axis = ½ (t⊥ × axis + cot(θ/2) t⊥), cot(θ/2) = w/s for a unit real part
+        moment = 0.5 * (np.cross(t_perp, axis) + (t_perp * w[..., None]) / safe_s)
+    moment = np.where(rotating[..., None], moment, 0.0)
     return axis, angle, pitch, moment
 
 
@@ -157,11 +178,15 @@ def screw_translation(axis, angle, t, u) -> np.ndarray:
     which tends to ``u·t`` as θ → 0, so tiny angles and pure translations
     need no special case (no division by a vanishing sine).
 
+    Angles past π (the long way, up to 2π) work too.  A full turn (2π)
+    that also moves across its axis is no screw (its axis point would be at
+    infinity); keybake moves that across-axis part on a straight line.
+
     Parameters
     ----------
     axis : array_like, shape (..., 3)
     angle : array_like, shape (...)
-        Radians in [0, π].
+        Radians in [0, 2π].
     t : array_like, shape (..., 3)
     u : array_like, shape (...)
 
@@ -177,16 +202,31 @@ def screw_translation(axis, angle, t, u) -> np.ndarray:
     t_par = along * axis
     t_perp = t - t_par
     half = 0.5 * angle
-    small = half < SCREW_EPS
-    ratio = np.where(small, u, np.sin(u * half) / np.where(small, 1.0, np.sin(half)))
-    phi = ((u - 1.0) * half)[..., None]
+    straight = (half < SCREW_EPS) | (half > np.pi - SCREW_EPS)
+    ratio = np.where(straight, u, np.sin(u * half) / np.where(straight, 1.0, np.sin(half)))
+    phi = np.where(half > np.pi - SCREW_EPS, 0.0, (u - 1.0) * half)[..., None]
     rotated = t_perp * np.cos(phi) + np.cross(axis, t_perp) * np.sin(phi)
     return u[..., None] * t_par + ratio[..., None] * rotated
 
 
 def _relative(q0, t0, q1, t1):
-    """Axis, angle (short path) and translation of ``σ0⁻¹ σ1``, in σ0's frame."""
-    axis, angle = axis_angle_from_quat(quat_multiply(quat_conjugate(q0), q1))
+    """Axis, angle and translation of ``σ0⁻¹ σ1``, in σ0's frame.
+
+    The sign of ``q1`` is kept: the angle is in [0, 2π], past π when
+    ``q0·q1 < 0`` (the long way).  From ``q`` to ``−q`` (angle 2π, no axis of
+    its own) the axis is q0's own, as :func:`~keybake.quaternion.quat_slerp`
+    turns there.
+    """
+    rel = quat_multiply(quat_conjugate(q0), q1)
+    v = rel[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s[..., 0], rel[..., 0])
+    full = angle > 2.0 * (np.pi - SLERP_EPS)
+    own = long_way_partner(q0)[..., 1:]  # cos a · n: q0's own axis, length |w0|
+    own_len = np.linalg.norm(own, axis=-1, keepdims=True)
+    own = np.where(own_len > 0, own / np.where(own_len > 0, own_len, 1.0), np.array([1.0, 0.0, 0.0]))
+    axis = np.where(s > 0, v / np.where(s > 0, s, 1.0), np.array([1.0, 0.0, 0.0]))
+    axis = np.where(full[..., None], own, axis)
     return axis, angle, quat_rotate(quat_conjugate(q0), t1 - t0)
 
 
@@ -199,7 +239,8 @@ def dq_sclerp(dq0, dq1, u, *, shortest_path: bool = True) -> np.ndarray:
         Unit dual quaternions.
     u : array_like, shape (...)
     shortest_path : bool, keyword-only
-        Take ``-σ1`` where the real parts disagree in sign.
+        Take ``-σ1`` where the real parts disagree in sign.  Otherwise the
+        long screw is taken, in rotation and translation alike.
 
     Returns
     -------
@@ -218,7 +259,9 @@ def dq_sclerp(dq0, dq1, u, *, shortest_path: bool = True) -> np.ndarray:
 def sclerp_quat_translation(q0, t0, q1, t1, u):
     """ScLERP on (rotation, translation) pairs; returns (q (..., 4), t (..., 3)).
 
-    ``q0·q1 >= 0`` is assumed (sign-continuous keys).
+    The signs are taken as given: where ``q0·q1 < 0`` the long screw is
+    followed (rotation and translation together); sign-continuous keys give
+    the short one.
     """
     u = np.asarray(u, dtype=np.float64)
     axis, angle, td = _relative(q0, t0, q1, t1)

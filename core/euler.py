@@ -100,7 +100,10 @@ def euler_from_matrix(m, order: str = "XYZ") -> np.ndarray:
     c = np.where(locked, 0.0, np.arctan2(-eps * col_i, col_j))
     out = np.empty(m.shape[:-2] + (3,))
     out[..., i], out[..., j], out[..., k] = a, b, c
-    return np.degrees(out)
+    out = np.degrees(out)
+    # atan2 gives -π for a -0.0 (or underflowing negative) sine: keep (-180°, 180°]
+    out[out == -180.0] = 180.0
+    return out
 
 
 def euler_from_quat(q, order: str = "XYZ") -> np.ndarray:

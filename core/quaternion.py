@@ -18,13 +18,43 @@ __all__ = [
     "check_quat", "quat_multiply", "quat_conjugate", "quat_normalize", "quat_make_continuous",
     "quat_rotate", "matrix_from_quat", "quat_from_matrix", "quat_from_axis_angle",
     "axis_angle_from_quat", "quat_angle", "quat_slerp", "quat_nlerp", "quat_power",
-    "IDENTITY_QUAT",
+    "IDENTITY_QUAT", "long_way_partner",
 ]
 
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 
-#: Below this arc (radians on S^3) slerp's sin(uθ)/sin(θ) is replaced by u.
+#: Below this arc (radians on S^3) slerp's sin(uθ)/sin(θ) is replaced by u;
+#: within it of π (keys ``q`` and ``-q`` taken the long way) the great circle
+#: is the canonical one of :func:`_long_way_partner`.
 SLERP_EPS = 1e-12
+
+#: Squared norms in this range are computed without over- or underflow losing
+#: digits; outside it a quaternion is first divided by its largest |component|.
+_SAFE_NORM2 = (1e-290, 1e290)
+
+
+def _rescaled(q):
+    """``q`` (float64, (..., 4)) and its squared norm, rescaled where that norm over/underflows.
+
+    Scaling by the largest |component| keeps every digit for any finite
+    non-zero quaternion (1e-160 and 1e200 alike); the common, safe case costs
+    one range check.
+    """
+    n2 = np.einsum("...i,...i->...", q, q)
+    unsafe = ~((n2 >= _SAFE_NORM2[0]) & (n2 <= _SAFE_NORM2[1]))
+    if np.any(unsafe):
+        big = np.abs(q).max(axis=-1, keepdims=True)
+        ok = unsafe[..., None] & (big > 0) & np.isfinite(big)
+        q = np.where(ok, q / np.where(ok, big, 1.0), q)
+        n2 = np.einsum("...i,...i->...", q, q)
+    return q, n2
+
+
+def _checked_rescaled(q):
+    q, n2 = _rescaled(np.asarray(q, dtype=np.float64))
+    if not np.all((n2 > 0) & np.isfinite(n2)):
+        raise KeybakeError("expected a non-zero quaternion, got one of zero length")
+    return q, n2
 
 
 def check_quat(q, *, name: str = "q") -> np.ndarray:
@@ -73,16 +103,17 @@ def quat_conjugate(q) -> np.ndarray:
 def quat_normalize(q) -> np.ndarray:
     """Scale ``q`` (shape (..., 4)) to unit norm.
 
+    Any finite non-zero quaternion works, however large or small (|q| of
+    1e300 or 1e-300): it is divided by its largest |component| first where
+    the plain norm would over- or underflow.
+
     Raises
     ------
     KeybakeError
         If a quaternion has zero (or non-finite) length.
     """
-    q = np.asarray(q, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if not np.all((norm > 0) & np.isfinite(norm)):
-        raise KeybakeError("expected a non-zero quaternion, got one of zero length")
-    return q / norm
+    q, n2 = _checked_rescaled(q)
+    return q / np.sqrt(n2)[..., None]
 
 
 def quat_make_continuous(q, *, axis: int = 0, inplace: bool = False) -> np.ndarray:
@@ -127,27 +158,41 @@ def quat_rotate(q, v) -> np.ndarray:
 
 
 def matrix_from_quat(q) -> np.ndarray:
-    """Rotation matrices (column-vector convention) of unit quaternions.
+    """Rotation matrices (column-vector convention) of quaternions.
+
+    Computed in the homogeneous form ``(w² + x² − y² − z²) / |q|²`` … rather
+    than ``1 − 2(y² + z²)``, so axis-aligned quarter and half turns (equal or
+    zero components, e.g. ``(1, 0, 0, 1)`` or ``(√½, 0, 0, √½)``) give exact
+    0 and ±1 entries, and no separate normalisation (square root) is needed.
 
     Parameters
     ----------
     q : array_like, shape (..., 4)
-        w first; normalised here, so any non-zero quaternion works.
+        w first; any finite non-zero quaternion, however large or small (it is
+        rescaled by its largest |component| where |q|² would over/underflow).
 
     Returns
     -------
     ndarray, shape (..., 3, 3)
+
+    Raises
+    ------
+    KeybakeError
+        If a quaternion is zero or not finite.
     """
-    q = quat_normalize(q)
+    q, n2 = _checked_rescaled(q)
     w, x, y, z = np.moveaxis(q, -1, 0)
-    xx, yy, zz = x * x, y * y, z * z
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
+    inv = 1.0 / n2
+    two = 2.0 * inv
+    # pairs summed before the difference: equal magnitudes cancel exactly
     m = np.stack(
         [
-            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
-            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
-            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+            ((ww + xx) - (yy + zz)) * inv, (xy - wz) * two, (xz + wy) * two,
+            (xy + wz) * two, ((ww + yy) - (xx + zz)) * inv, (yz - wx) * two,
+            (xz - wy) * two, (yz + wx) * two, ((ww + zz) - (xx + yy)) * inv,
         ],
         axis=-1,
     )
@@ -221,8 +266,10 @@ def axis_angle_from_quat(q):
     """Axis (shape (..., 3), unit) and angle (shape (...), radians in [0, π]).
 
     The shorter of ``q`` / ``-q`` is used.  The identity gives axis (1, 0, 0).
+    Any finite non-zero ``q`` works (it is rescaled, not normalised: the
+    angle ``2·atan2(|v|, w)`` does not depend on the length).
     """
-    q = quat_normalize(q)
+    q, _ = _checked_rescaled(q)
     q = np.where(q[..., :1] < 0, -q, q)
     v = q[..., 1:]
     s = np.linalg.norm(v, axis=-1)
@@ -249,6 +296,21 @@ def _arc(q0, q1):
     return 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=-1), np.linalg.norm(q1 + q0, axis=-1))
 
 
+def long_way_partner(q0) -> np.ndarray:
+    """The unit quaternion a quarter arc from ``q0`` along q0's own axis; shape (..., 4).
+
+    For ``q0 = (cos a, sin a · n)`` as written (n = v/|v|, a in [0, π]) it is ``(−sin a, cos a · n)``, so
+    ``cos φ · q0 + sin φ · partner = q0 · exp(φ n)``: a turn by ``2φ`` about
+    n, q0's own rotation axis (x for the identity).  This fixes the great
+    circle from ``q`` to ``−q``, which the two endpoints alone leave open.
+    """
+    q0 = np.asarray(q0, dtype=np.float64)
+    v = q0[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = np.where(s > 0, v / np.where(s > 0, s, 1.0), np.array([1.0, 0.0, 0.0]))
+    return np.concatenate([-s, q0[..., :1] * n], axis=-1)
+
+
 def quat_slerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
     """Spherical linear interpolation, constant angular speed.
 
@@ -265,7 +327,11 @@ def quat_slerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
     -------
     ndarray, shape (..., 4)
         Unit quaternions.  Tiny arcs fall back to nlerp; keys a half turn apart
-        (``q0·q1 = 0``) give a valid constant-speed half turn.
+        (``q0·q1 = 0``) give a valid constant-speed half turn.  From ``q`` to
+        ``−q`` with ``shortest_path=False`` (an arc of π on S^3, within
+        :data:`SLERP_EPS`) the motion is a full 360° turn about q0's own
+        rotation axis (x for the identity): ``q0 · exp(uπ n)``, see
+        :func:`long_way_partner`; u = ½ is the half turn about that axis.
     """
     q0 = np.asarray(q0, dtype=np.float64)
     q1 = np.asarray(q1, dtype=np.float64)
@@ -275,18 +341,25 @@ def quat_slerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
     theta = _arc(q0, q1)[..., None]
     sin_theta = np.sin(theta)
     small = theta < SLERP_EPS
-    safe = np.where(small, 1.0, sin_theta)
+    opposite = theta > np.pi - SLERP_EPS  # only when q0·q1 < 0 is kept
+    safe = np.where(small | opposite, 1.0, sin_theta)
     w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
     w1 = np.where(small, u, np.sin(u * theta) / safe)
     out = w0 * q0 + w1 * q1
+    if np.any(opposite):
+        full = np.cos(u * np.pi) * q0 + np.sin(u * np.pi) * long_way_partner(q0)
+        out = np.where(opposite, full, out)
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
 def quat_nlerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
     """Normalised linear interpolation (same arguments as :func:`quat_slerp`).
 
-    Exactly opposite inputs (a half turn with ``q0 = -q1`` is impossible after
-    the sign flip; ``q0·q1 = 0`` is fine) never meet at the origin.
+    With the sign flip the chord never meets the origin.  Without it
+    (``shortest_path=False``) the chord from ``q`` to ``−q`` passes through
+    it: every normalised point of that chord is ``±q``, the same rotation, so
+    nlerp holds q's rotation and returns ``q0`` itself at the crossing
+    (u = ½) instead of 0/0.
     """
     q0 = np.asarray(q0, dtype=np.float64)
     q1 = np.asarray(q1, dtype=np.float64)
@@ -294,7 +367,11 @@ def quat_nlerp(q0, q1, u, *, shortest_path: bool = True) -> np.ndarray:
     if shortest_path:
         q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1)
     out = (1.0 - u) * q0 + u * q1
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    norm = np.linalg.norm(out, axis=-1, keepdims=True)
+    through_zero = norm == 0
+    if np.any(through_zero):
+        out, norm = np.where(through_zero, q0, out), np.where(through_zero, 1.0, norm)
+    return out / norm
 
 
 def quat_power(q, u) -> np.ndarray:

@@ -36,6 +36,9 @@ def _scipy_slerp(d, samples):
 @settings(max_examples=100, deadline=None)
 @given(tracks_strategy(min_keys=2, max_keys=7))
 def test_slerp_matches_scipy_on_uneven_times_and_random_signs(d):
+    # an exact half turn between keys has two equally short arcs; scipy and keybake may
+    # pick different ones (the half-turn case has its own test)
+    assume(np.abs(np.sum(d["rotation"][1:] * d["rotation"][:-1], axis=1)).min() > 1e-6)
     s = _samples(d["times"])
     t, r, sc = _eval(d, s, "slerp")
     exp_t = np.stack([np.interp(s, d["times"], d["translation"][:, c]) for c in range(3)], 1)
@@ -384,5 +387,5 @@ def test_screw_from_dq_recovers_axis_angle_pitch_and_a_point_on_the_axis():
     a, angle, pitch, moment = keybake.screw_from_dq(keybake.dq_from_quat_translation(q[0], t))
     np.testing.assert_allclose(a, axis, atol=1e-12)
     assert angle == pytest.approx(np.radians(70.0), abs=1e-12)
-    assert pitch == pytest.approx(1.5, abs=1e-12)
+    assert pitch * angle == pytest.approx(1.5, abs=1e-12)  # pitch per radian, as pytransform3d's h
     np.testing.assert_allclose(moment, np.cross(pivot, axis), atol=1e-12)
