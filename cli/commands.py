@@ -134,7 +134,7 @@ def _format_diff(d) -> str:
 @click.argument("a", metavar="A")
 @click.argument("b", metavar="B")
 @click.option("--method", type=click.Choice(list(keybake.interpolate.METHODS)), default="slerp", show_default=True,
-              help="How B is evaluated at A's sample times.")
+              help="How A and B are evaluated between their keys.")
 @click.option("--rot-tol", type=float, default=1e-3, show_default=True, help="Degrees.")
 @click.option("--pos-tol", type=float, default=1e-5, show_default=True, help="Scene units.")
 @click.option("--scale-tol", type=float, default=1e-5, show_default=True, help="Absolute.")
@@ -145,13 +145,14 @@ def _format_diff(d) -> str:
 @input_options
 @common_options
 def diff(a, b, method, rot_tol, pos_tol, scale_tol, shell, mesh, dist_tol, as_json, input_format, select, **kw):
-    """Compare B with A at A's sample times; exit 1 beyond tolerance."""
+    """Compare B with A at both files' key times and midpoints; exit 1 beyond tolerance."""
     with session(**kw) as s:
         anim_a = s.load(a, input_format=input_format, select=select)
         anim_b = s.load(b, input_format=input_format, select=select)
         points = mesh_hull_points(mesh) if mesh else None
-        diffs = diff_animations(anim_a, anim_b, method=method, shell=shell, mesh_points=points)
-        different = any(d.exceeds(rot_tol, pos_tol, scale_tol, dist_tol) for d in diffs)
+        diffs = diff_animations(anim_a, anim_b, method=method, rot_tol=rot_tol, pos_tol=pos_tol,
+                                scale_tol=scale_tol, dist_tol=dist_tol, shell=shell, mesh_points=points)
+        different = any(d.different for d in diffs)
         if as_json:
             click.echo(json.dumps({"different": different, "tracks": [d.as_dict() for d in diffs]}, indent=2))
         else:

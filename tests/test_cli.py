@@ -96,7 +96,7 @@ def test_diff_exit_code_follows_rotation_and_position_tolerances(tmp_path):
     assert r.exit_code == 1
     rep = json.loads(r.output)
     assert rep["different"] is True
-    assert rep["tracks"][0]["rot_deg"] == pytest.approx(0.01, rel=1e-6)
+    assert rep["tracks"][0]["rotDeg"] == pytest.approx(0.01, rel=1e-6)
     assert rep["tracks"][0]["pos"] == pytest.approx(0.002, rel=1e-6)
     assert run("diff", ARM, b, "--rot-tol", "0.02", "--pos-tol", "0.003").exit_code == 0
     assert run("diff", ARM, b, "--rot-tol", "0.02", "--pos-tol", "0.001").exit_code == 1
