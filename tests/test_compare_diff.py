@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
 from scipy.spatial.transform import Rotation
 
 import keybake
@@ -15,7 +16,7 @@ from keybake.compare import DIFF_DEFAULTS, check_tolerances, diff_animations, di
 from keybake.report import inspect_animation
 
 from errorcases import assert_one_error, run_cli
-from helpers import doc_from_arrays, make_anim
+from helpers import doc_from_arrays, make_anim, oracle_evaluate, tracks_strategy
 
 SPIN_DEG = np.array([0.0, 90.0, 180.0, 270.0, 360.0])
 SPIN_TIMES = np.array([0.0, 6.0, 12.0, 18.0, 24.0])
@@ -179,3 +180,35 @@ def test_exceeds_checks_the_tolerances_it_is_given():
     assert not d.exceeds(181.0, 1e-5, 1e-5, 1e-5)
     with pytest.raises(keybake.KeybakeError):
         d.exceeds(float("nan"), 1e-5, 1e-5, 1e-5)
+
+
+# -- property: diff's worst values are the oracle's over the compared times ------------------
+
+
+def _no_half_turns(d):
+    q = d["rotation"]
+    return np.abs(np.sum(q[1:] * q[:-1], axis=1)).min() > 1e-6  # a half turn's slerp direction is ambiguous
+
+
+@settings(max_examples=60, deadline=None)
+@given(tracks_strategy(), tracks_strategy())
+def test_diff_worst_values_equal_an_independent_evaluation_at_the_union_and_midpoints(da, db):
+    assume(_no_half_turns(da) and _no_half_turns(db))
+    a, b = make_anim(dict(da, name="/T")), make_anim(dict(db, name="/T"))
+    (d,) = diff_animations(a, b, rot_tol=1e9, pos_tol=1e9, scale_tol=1e9)
+    keys = np.union1d(da["times"], db["times"])
+    times = np.union1d(keys, (keys[:-1] + keys[1:]) / 2)  # restated here, not read from keybake
+    ta, ra, sa = oracle_evaluate(da, times)
+    tb, rb, sb = oracle_evaluate(db, times)
+    rot = np.degrees((Rotation.from_quat(ra, scalar_first=True).inv() * Rotation.from_quat(rb, scalar_first=True))
+                     .magnitude())
+    pos = np.linalg.norm(ta - tb, axis=1)
+    scl = np.abs(sa - sb).max(axis=1)
+    assert d.samples == len(times)
+    assert d.rot_deg == pytest.approx(rot.max(), abs=1e-6)
+    assert d.pos == pytest.approx(pos.max(), abs=1e-9)
+    assert d.scale == pytest.approx(scl.max(), abs=1e-12)
+    assert not d.failures
+    # swapping A and B changes nothing
+    (e,) = diff_animations(b, a, rot_tol=1e9, pos_tol=1e9, scale_tol=1e9)
+    assert (e.rot_deg, e.pos, e.scale) == pytest.approx((d.rot_deg, d.pos, d.scale), abs=1e-9)
