@@ -268,3 +268,15 @@ def test_euler_angles_stay_in_their_documented_ranges(q, order):
     middle = "XYZ".index(order[1])
     assert np.all(got > -180.0) and np.all(got <= 180.0)
     assert -90.0 <= got[middle] <= 90.0
+
+
+def test_sclerp_full_turn_that_also_moves_across_its_axis_moves_on_a_straight_line():
+    # no screw turns 360° and ends elsewhere across its axis; keybake's documented choice:
+    # the full turn about q0's own axis, the translation on a straight line (hand-computed)
+    q0 = np.array([0.8, 0.0, 0.6, 0.0])
+    t0, t1 = np.array([1.0, 2.0, 3.0]), np.array([4.0, -2.0, 3.0])
+    a, b = dq_from_quat_translation(q0, t0), -dq_from_quat_translation(q0, t1)
+    for u in (0.0, 0.25, 0.5, 1.0):
+        got_q, got_t = quat_translation_from_dq(dq_sclerp(a, b, u, shortest_path=False))
+        np.testing.assert_allclose(got_t, t0 + u * (t1 - t0), atol=1e-12)
+        assert rot_err_deg(got_q, quat_slerp(q0, -q0, u, shortest_path=False)) < 1e-9
