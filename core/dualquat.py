@@ -23,7 +23,6 @@ import numpy as np
 
 from .errors import KeybakeError
 from .quaternion import (
-    SLERP_EPS, long_way_partner,
     quat_conjugate, quat_multiply, quat_rotate, quat_slerp, matrix_from_quat,
 )
 
@@ -213,20 +212,15 @@ def _relative(q0, t0, q1, t1):
     """Axis, angle and translation of ``σ0⁻¹ σ1``, in σ0's frame.
 
     The sign of ``q1`` is kept: the angle is in [0, 2π], past π when
-    ``q0·q1 < 0`` (the long way).  From ``q`` to ``−q`` (angle 2π, no axis of
-    its own) the axis is q0's own, as :func:`~keybake.quaternion.quat_slerp`
-    turns there.
+    ``q0·q1 < 0`` (the long way).  From ``q`` to ``−q`` (a full turn, no axis
+    of its own: x is returned) :func:`screw_translation` moves on a straight
+    line whatever the axis, and the rotation is quat_slerp's full turn.
     """
     rel = quat_multiply(quat_conjugate(q0), q1)
     v = rel[..., 1:]
     s = np.linalg.norm(v, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s[..., 0], rel[..., 0])
-    full = angle > 2.0 * (np.pi - SLERP_EPS)
-    own = long_way_partner(q0)[..., 1:]  # cos a · n: q0's own axis, length |w0|
-    own_len = np.linalg.norm(own, axis=-1, keepdims=True)
-    own = np.where(own_len > 0, own / np.where(own_len > 0, own_len, 1.0), np.array([1.0, 0.0, 0.0]))
     axis = np.where(s > 0, v / np.where(s > 0, s, 1.0), np.array([1.0, 0.0, 0.0]))
-    axis = np.where(full[..., None], own, axis)
     return axis, angle, quat_rotate(quat_conjugate(q0), t1 - t0)
 
 

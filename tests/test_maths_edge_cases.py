@@ -6,7 +6,6 @@ import itertools
 
 import numpy as np
 import pytest
-import pytransform3d.rotations as pr
 import pytransform3d.transformations as pt
 from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
@@ -280,3 +279,14 @@ def test_sclerp_full_turn_that_also_moves_across_its_axis_moves_on_a_straight_li
         got_q, got_t = quat_translation_from_dq(dq_sclerp(a, b, u, shortest_path=False))
         np.testing.assert_allclose(got_t, t0 + u * (t1 - t0), atol=1e-12)
         assert rot_err_deg(got_q, quat_slerp(q0, -q0, u, shortest_path=False)) < 1e-9
+
+
+def test_sclerp_from_a_half_turn_pose_to_its_negation_turns_about_the_poses_axis():
+    q0 = np.array([0.0, 0.0, 0.6, 0.8])  # a half turn: w = 0
+    a = dq_from_quat_translation(q0, [0.0, 0.0, 0.0])
+    b = -dq_from_quat_translation(q0, [0.0, 3.0, 4.0])  # moving along that axis (0, 0.6, 0.8)
+    for u in (0.25, 0.5, 0.75):
+        got_q, got_t = quat_translation_from_dq(dq_sclerp(a, b, u, shortest_path=False))
+        np.testing.assert_allclose(got_t, [0.0, 3.0 * u, 4.0 * u], atol=1e-12)
+        exp = R(q0) * Rotation.from_rotvec(2 * np.pi * u * np.array([0.0, 0.6, 0.8]))
+        assert rot_err_deg(got_q, exp.as_quat(scalar_first=True)) < 1e-9
