@@ -157,22 +157,36 @@ def _distance(a, b):
     return np.abs(_wrap(a - b)).sum(axis=-1)
 
 
-def _locked_member(e, near, order):
-    """The member of each gimbal-locked triple's family nearest ``near``; shapes (m, 3).
+def _place_locked(e, chosen, locked, near, order):
+    """Gimbal-locked keys moved to the member of their family nearest ``near``; (tracks, n, 3) in place.
 
     At a middle angle of ±90° ``R_j(±90°) R_i(a) = R_k(σ a) R_j(±90°)``, so
-    only ``c + σ a`` matters (σ = −ε·sign(sin b), ε = +1 for cyclic orders):
-    moving a by δ and c by −σδ keeps the rotation.  The δ closest (least
-    squares, modulo 360°) to ``near`` splits the gap evenly between a and c.
+    only ``C = c + σ a`` matters (σ = −ε·sign(sin b), ε = +1 for cyclic
+    orders): moving a by δ and c by −σδ keeps the rotation.  The member
+    nearest ``near`` (least squares, modulo 360°) splits the gap
+    ``g = C − (σ a_near + c_near)`` evenly between a and c.  Along a run of
+    locked keys g follows C continuously from the run's first key (a
+    turntable spinning at the lock stays continuous past 180°).
     """
     i, j, k = (_AXIS[c] for c in order)
     eps = 1.0 if (j - i) % 3 == 1 else -1.0
-    sigma = -eps * np.sign(np.sin(np.radians(e[:, j])))
-    gap = _wrap((e[:, k] + sigma * e[:, i]) - sigma * near[:, i] - near[:, k])
-    out = e.copy()
-    out[:, i] = near[:, i] + sigma * gap / 2.0
-    out[:, k] = near[:, k] + gap / 2.0
-    return out
+    sigma = -eps * np.sign(np.sin(np.radians(e[..., j])))
+    family = e[..., k] + sigma * e[..., i]
+    gap = _wrap(family - sigma * near[..., i] - near[..., k])
+    chained = np.zeros_like(locked)
+    chained[:, 1:] = locked[:, 1:] & locked[:, :-1] & (sigma[:, 1:] == sigma[:, :-1])
+    drift = np.zeros_like(gap)
+    drift[:, 1:] = np.where(chained[:, 1:], _wrap(np.diff(family, axis=1)), 0.0)
+    drift = np.cumsum(drift, axis=1)
+    idx = np.arange(e.shape[1])[None, :]
+    start = np.maximum.accumulate(np.where(locked & ~chained, idx, 0), axis=1)
+    rows = np.arange(e.shape[0])[:, None]
+    gap = gap[rows, start] + drift - drift[rows, start]
+    placed = chosen.copy()
+    placed[..., i] = near[..., i] + sigma * gap / 2.0
+    placed[..., k] = near[..., k] + gap / 2.0
+    placed[..., j] = e[..., j]
+    return np.where(locked[..., None], placed, chosen)
 
 
 def euler_filter(degrees, order: str = "XYZ", *, reference=None) -> np.ndarray:
@@ -198,7 +212,10 @@ def euler_filter(degrees, order: str = "XYZ", *, reference=None) -> np.ndarray:
 
     Near (not at) gimbal lock the first and last angles may still move much
     more than the rotation does (that is what Euler angles do there).  A run
-    of several locked keys is placed relative to the same key before the run.
+    of locked keys is placed from the key before the run (or the reference,
+    or the run's own first key) and then follows its family continuously;
+    the first free key after a run chooses its twin relative to the free
+    key before the run.
 
     Parameters
     ----------
@@ -265,11 +282,12 @@ def _pick_twins(e, order, ref):
     use_twin = (np.cumsum(switch, axis=1) % 2).astype(bool)
     chosen = np.where(use_twin[..., None], twin, e)
     if locked.any():
-        near = chosen[rows, np.maximum(prev_free, 0)]
-        if ref is not None:
-            near = np.where(has_anchor[..., None], near, ref[:, None, :])
-        placeable = locked & (has_anchor | (ref is not None))
-        chosen[placeable] = _locked_member(e[placeable], near[placeable], order)
+        # near: the previous free key (as chosen); before any, the reference or the run's first key
+        run_start = np.maximum.accumulate(np.where(locked & ~np.concatenate(
+            [np.zeros((tracks, 1), bool), locked[:, :-1]], axis=1), idx[None, :], 0), axis=1)
+        fallback = ref[:, None, :] if ref is not None else e[rows, run_start]
+        near = np.where(has_anchor[..., None], chosen[rows, np.maximum(prev_free, 0)], fallback)
+        chosen = _place_locked(e, chosen, locked, near, order)
     return chosen
 
 

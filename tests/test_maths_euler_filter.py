@@ -173,3 +173,17 @@ def test_tracks_are_filtered_independently_in_one_call():
 def test_one_key_and_no_keys():
     assert euler_filter(np.zeros((0, 3)), "XYZ").shape == (0, 3)
     np.testing.assert_allclose(euler_filter([[10.0, 20.0, 30.0]], "XYZ", reference=[370, 20, 30]), [[370, 20, 30]])
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("with_reference", [True, False])
+def test_a_turntable_spinning_at_gimbal_lock_stays_continuous(order, with_reference):
+    # every key locked: the middle angle is 90°, the first axis spins 0 -> 720 in 10° keys
+    first, middle = "XYZ".index(order[0]), "XYZ".index(order[1])
+    source = np.zeros((73, 3))
+    source[:, first] = 10.0 * np.arange(73)
+    source[:, middle] = 90.0
+    q = _quats(source, order)
+    got = euler_from_quat_filtered(q, order, reference=source[0] if with_reference else None)
+    np.testing.assert_allclose(_scipy_matrices(got, order), _scipy_matrices(source, order), atol=1e-9)
+    assert np.abs(np.diff(got, axis=0)).max() <= 10.0 + 1e-9
