@@ -158,7 +158,7 @@ def _distance(a, b):
 
 
 def _place_locked(e, chosen, locked, near, order):
-    """Gimbal-locked keys moved to the member of their family nearest ``near``; (tracks, n, 3) in place.
+    """``chosen`` (tracks, n, 3) with each gimbal-locked key moved to its family member nearest ``near``.
 
     At a middle angle of ±90° ``R_j(±90°) R_i(a) = R_k(σ a) R_j(±90°)``, so
     only ``C = c + σ a`` matters (σ = −ε·sign(sin b), ε = +1 for cyclic
