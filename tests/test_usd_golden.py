@@ -134,7 +134,7 @@ def test_rebake_matches_golden(tmp_path, case):
         pytest.skip(f"{case}: same values within tolerance but not the same last digits on this platform "
                     f"({'; '.join(platform_differences())}); see fixtures/golden/platform.json")
     raise AssertionError(f"{case} differs from its committed golden bytes (python -m pytest --update-golden "
-                         "regenerates; read the diff):\n" + "\n".join(diffs or ["(only the text differs)"]))
+                         "regenerates; read the diff):\n" + "\n".join(diffs or ["(values agree within the tolerances; only last digits or spelling differ)"]))
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
