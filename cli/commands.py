@@ -11,7 +11,7 @@ from keybake.formats import check_destination
 from keybake.compare import diff_animations, mesh_hull_points
 from keybake.report import inspect_animation
 
-from .options import common_options, input_options, output_options, sampling_options
+from .options import common_options, input_options, method_option, output_options, sampling_options
 from .session import EXIT_DIFFERENT, session
 
 USD_KEYS = ("usd_ops", "usd_layout", "precision")
@@ -133,8 +133,7 @@ def _format_diff(d) -> str:
 @click.command()
 @click.argument("a", metavar="A")
 @click.argument("b", metavar="B")
-@click.option("--method", type=click.Choice(list(keybake.interpolate.METHODS)), default="slerp", show_default=True,
-              help="How B is evaluated at A's sample times.")
+@method_option("How B is evaluated at A's sample times")
 @click.option("--rot-tol", type=float, default=1e-3, show_default=True, help="Degrees.")
 @click.option("--pos-tol", type=float, default=1e-5, show_default=True, help="Scene units.")
 @click.option("--scale-tol", type=float, default=1e-5, show_default=True, help="Absolute.")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import click
 
-from keybake.interpolate import METHODS
+from keybake.methods import METHODS
 from keybake.sampling import EXTRAPOLATIONS, MAX_SAMPLES
 
 
@@ -23,6 +23,39 @@ def _float_list(ctx, param, value):
         return [float(x) for x in value.split(",") if x.strip()]
     except ValueError:
         raise click.BadParameter(f"expected comma-separated numbers, got {value!r}") from None
+
+
+class MethodType(click.ParamType):
+    """A method name, checked against the live ``keybake.methods.METHODS`` when parsed (run-time registrations count)."""
+
+    name = "method"
+
+    def convert(self, value, param, ctx):
+        if value not in METHODS:
+            self.fail(f"expected one of {', '.join(METHODS)}, got {value!r}", param, ctx)
+        return value
+
+    def get_metavar(self, param, ctx=None):
+        return "[" + "|".join(METHODS) + "]"
+
+
+class _MethodOption(click.Option):
+    """An option whose help lists the methods registered when the help is shown."""
+
+    def get_help_record(self, ctx):
+        listing = "; ".join(f"{m.name}: {m.summary}" for m in METHODS.values())
+        self.help = f"{self.lead} ({listing})."
+        return super().get_help_record(ctx)
+
+
+def method_option(lead: str = "Interpolation"):
+    """The shared ``--method`` option; ``lead`` starts its help."""
+    def apply(f):
+        f = click.option("--method", cls=_MethodOption, type=MethodType(), default="slerp", show_default=True)(f)
+        next(p for p in f.__click_params__ if p.name == "method").lead = lead
+        return f
+
+    return apply
 
 
 common_options = _compose(
@@ -53,7 +86,7 @@ sampling_options = _compose(
     click.option("--times", callback=_float_list, metavar="LIST", help="Explicit comma-separated sample times."),
     click.option("--start", type=float, help="First sample time (default: source start, else first key)."),
     click.option("--end", type=float, help="Last sample time (default: source end, else last key)."),
-    click.option("--method", type=click.Choice(list(METHODS)), default="slerp", show_default=True, help="Interpolation."),
+    method_option(),
     click.option("--keep-keys", is_flag=True, help="Also sample at every original key time in range."),
     click.option("--extrapolate", type=click.Choice(list(EXTRAPOLATIONS)), default="hold", show_default=True,
                  help="Outside a track's keys."),

@@ -84,7 +84,7 @@ def session(quiet=False, debug=False, strict=False, **_):
     except KeybakeError as e:
         if debug:
             raise
-        fail(str(e))
+        fail(e.render(lambda p: "--" + p.replace("_", "-")))
     except KeybakeWarning as e:
         if debug:
             raise

@@ -9,10 +9,11 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .errors import KeybakeError, KeybakeWarning  # noqa: E402
-from .model import Animation, Track, EULER_ORDERS  # noqa: E402
+from .model import Animation, Track, EULER_ORDERS, track_euler  # noqa: E402
 from .formats import load, save  # noqa: E402
 from .resample import resample, evaluate, RESAMPLE_DEFAULTS  # noqa: E402
-from . import interpolate  # noqa: E402
+from . import methods, interpolate  # noqa: E402
+from .methods import Method, METHODS, register_method, get_method  # noqa: E402
 from .quaternion import (  # noqa: E402
     quat_multiply, quat_conjugate, quat_normalize, quat_make_continuous, quat_rotate,
     matrix_from_quat, quat_from_matrix, quat_from_axis_angle, axis_angle_from_quat,

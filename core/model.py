@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import KeybakeError, warn
 
-__all__ = ["Track", "Animation", "EULER_ORDERS"]
+__all__ = ["Track", "Animation", "EULER_ORDERS", "track_euler"]
 
 #: USD rotate-op orders. rotateXYZ rotates about X first: R = Rz·Ry·Rx.
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -174,20 +174,27 @@ class Track:
     def key_count(self) -> int:
         return int(self.times.size)
 
-    def _with_checked_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
-        """:meth:`with_keys` for keys the library computed and checked itself.
+    @classmethod
+    def from_computed(cls, like: "Track", times, translation, rotation, scale, euler=None) -> "Track":
+        """A copy of ``like`` carrying keys the library computed and checked itself.
 
-        Internal fast path for baked output: ``times`` strictly increasing and
-        finite, channels read-only float64 of shape (n, 3/4/3), finite, unit
-        quaternions, no zero scale -- the caller guarantees it (``resample``
-        checks the whole output buffers once), so the per-track validation
-        of the constructor is skipped.
+        The fast path for baked output (``resample`` with a method whose
+        output is trusted): the per-track validation of the constructor is
+        skipped, so the caller guarantees
+
+        * ``times`` (n,) read-only float64, finite, strictly increasing;
+        * ``translation`` (n, 3), ``rotation`` (n, 4) unit quaternions w first,
+          ``scale`` (n, 3) without a zero row: read-only float64, finite;
+        * ``euler`` (n, 3) degrees in ``like.euler_order``, or None.
+
+        Anything else must go through :meth:`with_keys`, which checks.
+        Identity, parent, source and origin of ``like`` are kept.
         """
-        new = object.__new__(type(self))
-        for f in dataclasses.fields(self):
-            object.__setattr__(new, f.name, getattr(self, f.name))
+        new = object.__new__(cls)
+        for f in dataclasses.fields(like):
+            object.__setattr__(new, f.name, getattr(like, f.name))
         for k, v in (("times", times), ("translation", translation), ("rotation", rotation), ("scale", scale),
-                     ("euler", euler), ("euler_order", self.euler_order if euler is not None else None)):
+                     ("euler", euler), ("euler_order", like.euler_order if euler is not None else None)):
             object.__setattr__(new, k, v)
         return new
 
@@ -199,9 +206,29 @@ class Track:
         return dataclasses.replace(
             self, times=times, translation=translation, rotation=rotation, scale=scale, baked=True,
             # angles derived from quaternions (no authored order) are XYZ, as
-            # keybake.interpolate derives them
+            # track_euler derives them
             euler=euler, euler_order=(self.euler_order or "XYZ") if euler is not None else None,
         )
+
+
+def track_euler(track: Track) -> tuple[np.ndarray, str]:
+    """The Euler keys of ``track``: authored, else derived from its quaternions.
+
+    Returns
+    -------
+    degrees : ndarray, shape (n, 3)
+        Listed x, y, z whatever the order.  Authored angles are returned as
+        they are (multi-turn spins kept); derived ones are
+        :func:`~keybake.euler_from_quat` in XYZ order, unwrapped along the
+        keys so consecutive keys never jump by a full turn.
+    order : str
+        The track's ``euler_order`` if it has authored angles, else ``"XYZ"``.
+    """
+    if track.euler is not None:
+        return track.euler, track.euler_order
+    from .euler import euler_from_quat  # euler.py imports this module
+
+    return np.unwrap(euler_from_quat(track.rotation, "XYZ"), period=360.0, axis=0), "XYZ"
 
 
 @dataclass(frozen=True, eq=False)

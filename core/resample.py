@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import KeybakeError
-from .interpolate import NO_EULER_METHODS, build_keys, build_query, get_method
-from .model import Animation
+from .methods import Method, build_keys, build_query, get_method
+from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
 
@@ -20,10 +20,6 @@ RESAMPLE_DEFAULTS = dict(
 CHUNK_SAMPLES = 1 << 16
 
 
-#: Methods whose output is known to be unit quaternions (trusted fast path).
-BUILTIN_METHODS = ("slerp", "nlerp", "screw", "dlb", "euler", "step")
-
-
 def _all_finite(a) -> bool:
     """True if ``a`` (or None) is finite: a sum is finite iff no NaN/Inf, barring overflow (then the slow check runs)."""
     if a is None:
@@ -34,39 +30,59 @@ def _all_finite(a) -> bool:
 
 def _step(animation: Animation, fps, step) -> float | None:
     if fps is not None and step is not None:
-        raise KeybakeError("expected at most one of --fps and --step, got both", where="--fps/--step")
+        raise KeybakeError("expected at most one of --fps and --step, got both", param="step")
     if step is not None:
         return float(step)  # checked (positive, finite) by sample_times
     fps_given = fps is not None
     fps = animation.frames_per_second if fps is None else float(fps)
     if not (np.isfinite(fps) and fps > 0):
-        raise KeybakeError(f"expected a positive number, got {fps:g}",
-                           where="--fps" if fps_given else "framesPerSecond")
+        raise KeybakeError(f"expected a positive number, got {fps:g}", **_source(animation, "framesPerSecond", fps_given and "fps"))
     step = animation.time_codes_per_second / fps
     if not (np.isfinite(step) and step > 0):  # e.g. --fps 1e-320: the step overflows
         raise KeybakeError(f"expected a frame rate giving a finite step (timeCodesPerSecond / fps), "
-                           f"got {fps:g}, a step of {step:g}", where="--fps" if fps_given else "framesPerSecond")
+                           f"got {fps:g}, a step of {step:g}", **_source(animation, "framesPerSecond", fps_given and "fps"))
     return step
 
 
+def _source(animation: Animation, field: str, param) -> dict:
+    """Location of a value: the parameter the caller gave, else the source's metadata ``field`` in its file."""
+    return dict(param=param) if param else dict(file=animation.source_path, where=field)
+
+
 def _range(animation: Animation, start, end) -> tuple[float, float]:
+    """The sample range: the caller's start/end, else the source's start/end time codes, else its key range.
+
+    A range the caller did not ask for that runs backwards is refused here,
+    naming where it came from (``endTimeCode`` of the file, not ``end``);
+    the caller's own values are checked by :func:`sample_times`.
+    """
     first, last = animation.key_time_range()
+    start_given, end_given = start is not None, end is not None
+    start_from = "startTimeCode" if animation.start_time_code is not None else "the first key"
+    end_from = "endTimeCode" if animation.end_time_code is not None else "the last key"
     if start is None:
         start = animation.start_time_code if animation.start_time_code is not None else first
     if end is None:
         end = animation.end_time_code if animation.end_time_code is not None else last
-    return float(start), float(end)
+    start, end = float(start), float(end)
+    if not end_given and np.isfinite(start) and np.isfinite(end) and end < start:
+        if start_given or end_from != "endTimeCode":
+            raise KeybakeError(f"expected a start <= the end ({end_from}, {end:g}), got {start:g}",
+                               **_source(animation, start_from, start_given and "start"))
+        raise KeybakeError(f"expected an end >= the start ({start_from}, {start:g}), got {end:g}",
+                           **_source(animation, "endTimeCode", None))
+    return start, end
 
 
-def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold"):
+def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold"):
     """Evaluate ``tracks`` at ``times``.
 
     Parameters
     ----------
     tracks : sequence of Track
     times : ndarray, shape (m,)
-    method : str
-        A key of :data:`keybake.interpolate.METHODS`.
+    method : str or Method
+        A key of :data:`keybake.methods.METHODS` (or a Method object).
     extrapolate : {"hold", "loop", "pingpong"}
 
     Returns
@@ -78,32 +94,24 @@ def evaluate(tracks, times, *, method: str = "slerp", extrapolate: str = "hold")
     euler : ndarray, shape (tracks, m, 3) or None
         Degrees, for the methods that produce Euler angles.
     """
-    fn = get_method(method)
+    meth = get_method(method)
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
     if n == 0:  # nothing to evaluate (an animation without tracks)
         return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None
-    keys = build_keys(tracks, euler=method not in NO_EULER_METHODS)
+    keys = build_keys(tracks, euler=meth.needs_euler)
     out_t, out_r, out_s = np.empty((n * m, 3)), np.empty((n * m, 4)), np.empty((n * m, 3))
-    out_e = None
-    into = getattr(fn, "into", None)
+    out_e = np.empty((n * m, 3)) if meth.produces_euler else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
     with np.errstate(over="ignore", invalid="ignore"):
+        state = meth.prepare(keys)
         for j0, j1, s0, s1 in _blocks(n, m):
             sub = times[s0:s1]
             local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in tracks[j0:j1]]
             query = build_query(keys, local, range(j0, j1))
             sl = slice(j0 * m + s0, (j1 - 1) * m + s1)
-            if into is not None:
-                into(keys, query, out_t[sl], out_r[sl], out_s[sl])
-                continue
-            t, r, s, e = fn(keys, query)
-            out_t[sl], out_r[sl], out_s[sl] = t, r, s
-            if e is not None:
-                if out_e is None:
-                    out_e = np.empty((n * m, 3))
-                out_e[sl] = e
-    _check_finite(tracks, times, method, out_t, out_r, out_s, out_e)
+            meth.evaluate(state, query, out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl])
+    _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
@@ -128,7 +136,7 @@ def _blocks(n: int, m: int):
                 yield j0, j1, s0, min(m, s0 + CHUNK_SAMPLES)
 
 
-def _check_finite(tracks, times, method, *arrays) -> None:
+def _check_finite(tracks, times, method: Method, *arrays) -> None:
     """No NaN or Inf leaves keybake: refuse (naming track and time) instead."""
     m = times.size
     for a in arrays:
@@ -139,13 +147,13 @@ def _check_finite(tracks, times, method, *arrays) -> None:
             k = int(np.flatnonzero(~ok)[0])
             track, t = tracks[k // m], times[k % m]
             raise KeybakeError(
-                f"--method {method}: the interpolated transform overflows at t={t:g} (keys too large for "
+                f"{method.name}: the interpolated transform overflows at t={t:g} (keys too large for "
                 f"this method); expected keys whose values stay well inside the range of doubles",
-                file=None, where=track.label)
+                track=track.label, param="method")
 
 
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
-             method: str = "slerp", keep_keys: bool = False, extrapolate: str = "hold",
+             method="slerp", keep_keys: bool = False, extrapolate: str = "hold",
              max_samples: int = MAX_SAMPLES) -> Animation:
     """Bake ``animation`` at new sample times.
 
@@ -161,7 +169,8 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         Explicit sample times.
     start, end : float, optional
         Range; default the source's start/end time codes, else its key range.
-    method : {"slerp", "nlerp", "screw", "dlb", "euler", "step"}
+    method : str or Method
+        A key of :data:`keybake.methods.METHODS` (or a Method object).
     keep_keys : bool
         Also sample at every original key time inside the range.
     extrapolate : {"hold", "loop", "pingpong"}
@@ -175,25 +184,30 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         timing and metadata of the source kept.
     """
     if times is not None and (fps is not None or step is not None):
-        raise KeybakeError("expected only one of --times, --fps and --step, got more", where="--times")
-    get_method(method)
+        raise KeybakeError("expected only one of --times, --fps and --step, got more", param="times")
+    meth = get_method(method)
     start, end = _range(animation, start, end)
     delta = None if times is not None else _step(animation, fps, step)
     key_times = np.concatenate([t.times for t in animation.tracks]) if keep_keys and animation.tracks else None
     samples = sample_times(start=start, end=end, step=delta, times=times, key_times=key_times,
                            tracks=len(animation.tracks), max_samples=max_samples)
     if samples.size == 0:
-        raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", where="--times")
+        raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", param="times")
     tracks = animation.tracks
-    t, r, s, e = evaluate(tracks, samples, method=method, extrapolate=extrapolate)
+    t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)
     samples = np.array(samples, dtype=np.float64)
     samples.setflags(write=False)
-    # evaluate() refused NaN/Inf already; a scale through zero or a method of
-    # unknown provenance goes through the validating constructor.
-    trusted = method in BUILTIN_METHODS and not np.any(s == 0)
-    make = (lambda tr: tr._with_checked_keys) if trusted else (lambda tr: tr.with_keys)  # noqa: E731
+    # evaluate() refused NaN/Inf already; a scale through zero or a method
+    # that does not guarantee unit quaternions goes through the validating constructor.
+    trusted = meth.trusted and not np.any(s == 0)
     baked = tuple(
-        make(track)(samples, t[j], r[j], s[j], euler=None if e is None or track.euler_order is None else e[j])
+        (Track.from_computed(track, samples, t[j], r[j], s[j], euler=_euler(e, j, track)) if trusted else
+         track.with_keys(samples, t[j], r[j], s[j], euler=_euler(e, j, track)))
         for j, track in enumerate(tracks)
     )
     return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]))
+
+
+def _euler(e, j, track):
+    """Track j's baked Euler angles, kept only for a track with an authored Euler order."""
+    return None if e is None or track.euler_order is None else e[j]

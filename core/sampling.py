@@ -19,14 +19,14 @@ BYTES_PER_SAMPLE = 8 * (3 + 4 + 3 + 1)
 def _positive(name: str, value) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0):
-        raise KeybakeError(f"expected a positive number, got {value:g}", where=f"--{name}")
+        raise KeybakeError(f"expected a positive number, got {value:g}", param=name)
     return value
 
 
 def _finite(name: str, value) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise KeybakeError(f"expected a finite number, got {value:g}", where=f"--{name}")
+        raise KeybakeError(f"expected a finite number, got {value:g}", param=name)
     return value
 
 
@@ -59,16 +59,16 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     start = _finite("start", start)
     end = _finite("end", end)
     if end < start:
-        raise KeybakeError(f"expected an end >= the start ({start:g}), got {end:g}", where="--end")
+        raise KeybakeError(f"expected an end >= the start ({start:g}), got {end:g}", param="end")
     if times is not None:
         out = np.asarray(times, dtype=np.float64).reshape(-1)
         if out.size == 0 or not np.all(np.isfinite(out)):
-            raise KeybakeError("expected a non-empty list of finite numbers", where="--times")
+            raise KeybakeError("expected a non-empty list of finite numbers", param="times")
         bad = np.flatnonzero(out[1:] <= out[:-1])
         if bad.size:
             i = int(bad[0])
             raise KeybakeError(f"expected strictly increasing times, got {out[i + 1]:g} after {out[i]:g} "
-                               f"(item {i + 1})", where="--times")
+                               f"(item {i + 1})", param="times")
         out = out[(out >= start) & (out <= end)]
     else:
         step = _positive("step", step)
@@ -118,7 +118,7 @@ def _guard(count, tracks: int, max_samples: int) -> None:
     size any array.
     """
     if isinstance(max_samples, bool) or not isinstance(max_samples, (int, float, np.integer)) or not max_samples >= 1:
-        raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", where="--max-samples")
+        raise KeybakeError(f"expected a positive whole number, got {max_samples!r}", param="max_samples")
     tracks = max(int(tracks), 1)
     total = _as_float(count) * tracks
     if not total <= max_samples:  # also catches inf / nan
@@ -127,7 +127,7 @@ def _guard(count, tracks: int, max_samples: int) -> None:
             f"{f'(~{_size(total * BYTES_PER_SAMPLE)} of output arrays) ' if math.isfinite(total) else ''}"
             f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
             f"lower --fps, or raise the limit with --max-samples)",
-            where="--max-samples",
+            param="max_samples",
         )
 
 
@@ -144,7 +144,7 @@ def extrapolate_times(t, first: float, last: float, mode: str = "hold") -> np.nd
         then backwards.  Times inside the range are never changed.
     """
     if mode not in EXTRAPOLATIONS:
-        raise KeybakeError(f"expected one of {', '.join(EXTRAPOLATIONS)}, got {mode!r}", where="--extrapolate")
+        raise KeybakeError(f"expected one of {', '.join(EXTRAPOLATIONS)}, got {mode!r}", param="extrapolate")
     t = np.asarray(t, dtype=np.float64)
     period = last - first
     if mode == "hold" or period <= 0:

@@ -167,7 +167,7 @@ OPTION_CASES = {
     "start-overflows": (_ok, ["--start", "1e999"], ["keybake: error: --start: expected a finite number, got inf"]),
     "step-zero": (_ok, ["--step", "0"], ["keybake: error: --step: expected a positive number, got 0"]),
     "fps-with-step": (_ok, ["--fps", "30", "--step", "1"],
-                      ["keybake: error: --fps/--step: expected at most one of --fps and --step, got both"]),
+                      ["keybake: error: --step: expected at most one of --fps and --step, got both"]),
     "times-with-fps": (_ok, ["--times", "1,2", "--fps", "30"], ["keybake: error: --times: expected only one of"]),
     "end-before-start": (_ok, ["--start", "10", "--end", "5"],
                          ["keybake: error: --end: expected an end >= the start (10), got 5"]),
@@ -254,14 +254,14 @@ def test_max_samples_counts_tracks(tmp_path):
 
 
 def test_sample_guard_library_level():
-    """keybake.resample refuses before allocating, with the count and the flag."""
+    """keybake.resample refuses before allocating, with the count and the parameter."""
     import keybake
     from keybake.formats.json_format import loads_json
 
     anim = loads_json(doc_bytes(good()))
     with pytest.raises(keybake.KeybakeError) as e:
         keybake.resample(anim, end=1e18)
-    assert e.value.location() == "--max-samples"
+    assert e.value.param == "max_samples" and e.value.location() == "max_samples"
     assert "1e+18 samples" in e.value.what and "--max-samples" in e.value.what
 
 

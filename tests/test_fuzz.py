@@ -298,7 +298,7 @@ def test_fuzz_arbitrary_bytes(data):
        keys=st.one_of(st.none(), st.lists(number, max_size=20)), tracks=st.integers(0, 1000),
        limit=st.sampled_from([1, 10, 1000, MAX_SAMPLES]))
 def test_fuzz_sample_times(start, end, step, times, keys, tracks, limit):
-    """Any options: a KeybakeError naming the option, or a small, increasing, finite array."""
+    """Any options: a KeybakeError naming the parameter, or a small, increasing, finite array."""
     from keybake.sampling import sample_times
 
     if times is None and step is None:
@@ -307,7 +307,7 @@ def test_fuzz_sample_times(start, end, step, times, keys, tracks, limit):
         out = sample_times(start=start, end=end, step=None if times is not None else step, times=times,
                            key_times=keys, tracks=tracks, max_samples=limit)
     except KeybakeError as e:
-        assert e.location() and e.location().startswith("--") and e.what, (e.location(), e.what)
+        assert e.param in ("start", "end", "step", "times", "max_samples") and e.what, (e.location(), e.what)
         return
     assert out.ndim == 1 and out.size * max(tracks, 1) <= limit
     assert np.all(np.isfinite(out)) and np.all(np.diff(out) > 0)

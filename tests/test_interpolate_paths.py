@@ -1,6 +1,6 @@
 """The per-interval fast paths of slerp and screw agree with the plain per-sample formulas.
 
-The plain formulas (``_method_*_plain``) are the fallback for queries that do
+The plain formulas (``slerp_plain``, ``screw_plain``) are the fallback for queries that do
 not bracket consecutive keys, and the readable statement of each method.
 """
 from __future__ import annotations
@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 import keybake
-from keybake import interpolate as ip
+from keybake.methods import METHODS, build_keys, build_query
+from keybake.methods.linear import slerp_plain
+from keybake.methods.screw import screw_plain
 from keybake.sampling import extrapolate_times
 
 
@@ -28,14 +30,18 @@ def _tracks(seed):
     return out
 
 
-@pytest.mark.parametrize("name, plain", [("slerp", ip._method_slerp_plain), ("screw", ip._method_screw_plain)])
+@pytest.mark.parametrize("name, plain", [("slerp", slerp_plain), ("screw", screw_plain)])
 @pytest.mark.parametrize("seed", range(5))
 def test_fast_path_equals_plain_formula(name, plain, seed):
     tracks = _tracks(seed)
-    keys = ip.build_keys(tracks, euler=False)
+    keys = build_keys(tracks, euler=False)
     times = np.linspace(-1, 25, 997)
-    query = ip.build_query(keys, [extrapolate_times(times, t.times[0], t.times[-1], "hold") for t in tracks])
-    fast = ip.METHODS[name](keys, query)
-    ref = plain(keys, query)
-    for got, want in zip(fast[:3], ref[:3]):
+    query = build_query(keys, [extrapolate_times(times, t.times[0], t.times[-1], "hold") for t in tracks])
+    m = len(query.u)
+    fast = np.empty((m, 3)), np.empty((m, 4)), np.empty((m, 3))
+    method = METHODS[name]
+    method.evaluate(method.prepare(keys), query, *fast)
+    ref = np.empty((m, 3)), np.empty((m, 4)), np.empty((m, 3))
+    plain(keys, query, *ref)
+    for got, want in zip(fast, ref):
         np.testing.assert_allclose(got, want, atol=1e-12, rtol=0)

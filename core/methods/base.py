@@ -1,0 +1,223 @@
+"""The interface every interpolation method implements (SPEC §6).
+
+A method sees the **whole key arrays** of all tracks at once (:class:`Keys`,
+the tracks' keys concatenated) and a :class:`Query` naming, for every sample
+of every track, the bracketing keys ``i0``, ``i1``, the local parameter ``u``
+in [0, 1], the track's first/last key index (so methods that need neighbours,
+such as splines, reach them without crossing into another track), the
+sample's time ``t`` and its ``track``.
+
+A method is a :class:`Method` object: it declares what it needs and
+guarantees as class attributes, builds its per-key tables once in
+:meth:`Method.prepare` and writes samples into caller-owned buffers in
+:meth:`Method.evaluate`.  ``keybake.evaluate`` and ``keybake.resample`` read
+the declarations, never the method's name.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import track_euler
+from ..quaternion import quat_make_continuous
+
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "unit"]
+
+
+@dataclass(frozen=True)
+class Keys:
+    """All tracks' keys, concatenated along axis 0 (K keys in all).
+
+    times (K,) time codes; translation (K, 3); rotation (K, 4) unit, w first,
+    sign-continuous within each track; scale (K, 3); euler (K, 3) degrees
+    (authored, or unwrapped from the quaternions in XYZ order; zeros when the
+    method does not declare ``needs_euler``); order (K,) Euler order of each
+    key; offsets (tracks + 1,): track j owns keys offsets[j]:offsets[j+1];
+    tracks: the Track objects (so a method can reach ``track.origin``).
+    """
+
+    times: np.ndarray
+    translation: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+    euler: np.ndarray
+    order: np.ndarray
+    offsets: np.ndarray
+    tracks: tuple = ()
+
+    def next_index(self) -> np.ndarray:
+        """(K,) the key after each key inside its track (itself for a track's last key)."""
+        nxt = np.arange(1, len(self.times) + 1, dtype=np.intp)
+        last = self.offsets[1:] - 1
+        nxt[last[last >= 0]] = last[last >= 0]
+        return nxt
+
+
+@dataclass(frozen=True)
+class Query:
+    """Where each of M samples falls.
+
+    i0, i1 (M,) global indices of the bracketing keys; u (M,) in [0, 1];
+    first, last (M,) global index of the sample's track's first and last key;
+    t (M,) the sample's time code after extrapolation; track (M,) its track
+    index (into ``Keys.tracks``).
+    """
+
+    i0: np.ndarray
+    i1: np.ndarray
+    u: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    t: np.ndarray
+    track: np.ndarray
+
+
+class Method:
+    """An interpolation method: declarations plus ``prepare`` and ``evaluate``.
+
+    Subclass it, set the class attributes, implement :meth:`prepare` (optional)
+    and :meth:`evaluate`, and register an instance with
+    :func:`keybake.methods.register_method`.
+
+    Attributes
+    ----------
+    name : str
+        What users type (``--method slerp``, ``method="slerp"``).
+    summary : str
+        One line for ``--help`` and the docs.
+    needs_euler : bool
+        :meth:`prepare`/:meth:`evaluate` read ``Keys.euler``/``Keys.order``;
+        when False those are not derived (zeros / "XYZ").
+    produces_euler : bool
+        :meth:`evaluate` fills ``out_e`` (degrees, the track's order); a baked
+        track with an authored Euler order keeps them.
+    trusted : bool
+        The output is finite unit quaternions by construction, so baked
+        tracks skip per-track validation (:meth:`Track.from_computed`).
+        Non-finite output is refused either way.
+    continuity : int
+        C^k at the keys (slerp 0, squad 1, cubic 2).
+    """
+
+    name: str = ""
+    summary: str = ""
+    needs_euler: bool = False
+    produces_euler: bool = False
+    trusted: bool = True
+    continuity: int = 0
+
+    def prepare(self, keys: Keys) -> object:
+        """Per-key or per-interval tables, built once per ``keybake.evaluate`` call (default: None)."""
+        return None
+
+    def evaluate(self, state, query: Query, out_t, out_r, out_s, out_e=None) -> None:
+        """Write the M samples of ``query`` into the buffers.
+
+        Parameters
+        ----------
+        state : object
+            What :meth:`prepare` returned for the same keys.
+        query : Query
+        out_t : ndarray, shape (M, 3)
+        out_r : ndarray, shape (M, 4)
+            Unit quaternions, w first (any sign; the caller makes them continuous).
+        out_s : ndarray, shape (M, 3)
+        out_e : ndarray, shape (M, 3), optional
+            Given when ``produces_euler``: Euler angles in degrees.
+        """
+        raise NotImplementedError
+
+    def derivative(self, state, query: Query, order: int):
+        """Optional: (linear (M, 3), angular (M, 3)) ``order``-th time derivatives per time code."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}>"
+
+
+def build_keys(tracks, *, euler: bool = True) -> Keys:
+    """Concatenate the keys of ``tracks`` (sign-continuous rotations per track).
+
+    ``euler=False`` skips deriving Euler angles (``Keys.euler`` is then zeros
+    and ``order`` "XYZ"), for methods that do not declare ``needs_euler``.
+    """
+    tracks = tuple(tracks)
+    eulers = [track_euler(t) if euler else (None, "XYZ") for t in tracks]
+    counts = [t.key_count for t in tracks]
+    cat = lambda arrays, width: np.concatenate(arrays) if arrays else np.zeros((0, width))  # noqa: E731
+    return Keys(
+        times=cat([t.times for t in tracks], 0) if tracks else np.zeros(0),
+        translation=cat([t.translation for t in tracks], 3),
+        rotation=cat([quat_make_continuous(t.rotation) for t in tracks], 4),
+        scale=cat([t.scale for t in tracks], 3),
+        euler=cat([e for e, _ in eulers], 3) if euler else np.zeros((sum(counts), 3)),
+        order=np.repeat(np.array([o for _, o in eulers] or ["XYZ"], dtype=object), counts) if tracks else np.zeros(0, object),
+        offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.intp),
+        tracks=tracks,
+    )
+
+
+def build_query(keys: Keys, local_times, tracks=None) -> Query:
+    """Bracket each track's (already extrapolated) sample times.
+
+    Parameters
+    ----------
+    keys : Keys
+    local_times : list of ndarray
+        One array of sample times per track, inside that track's key range.
+    tracks : sequence of int, optional
+        The track index of each entry of ``local_times`` (default 0, 1, …),
+        so a block of tracks can be bracketed on its own.
+    """
+    i0s, i1s, us, firsts, lasts, ts, js = [], [], [], [], [], [], []
+    for j, t in zip(range(len(local_times)) if tracks is None else tracks, local_times):
+        lo, hi = int(keys.offsets[j]), int(keys.offsets[j + 1])
+        kt = keys.times[lo:hi]
+        if hi - lo == 1:
+            i0 = np.zeros(t.shape, np.intp)
+            i1, u = i0, np.zeros(t.shape)
+        else:
+            i0 = np.searchsorted(kt, t, side="right")
+            i0 -= 1
+            np.clip(i0, 0, hi - lo - 2, out=i0)
+            i1 = i0 + 1
+            k0 = kt[i0]
+            u = np.clip((t - k0) / (kt[i1] - k0), 0.0, 1.0)
+        i0s.append(i0 + lo)
+        i1s.append(i1 + lo)
+        us.append(u)
+        firsts.append(np.full(t.shape, lo, np.intp))
+        lasts.append(np.full(t.shape, hi - 1, np.intp))
+        ts.append(np.asarray(t, dtype=np.float64))
+        js.append(np.full(t.shape, j, np.intp))
+    cat = lambda a, dt: (a[0] if len(a) == 1 else np.concatenate(a)) if a else np.zeros(0, dt)  # noqa: E731
+    return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), cat(firsts, np.intp), cat(lasts, np.intp),
+                 cat(ts, float), cat(js, np.intp))
+
+
+def lerp(a0, a1, u):
+    """``a0 + u (a1 − a0)`` row-wise, finite for any finite keys.
+
+    Where the difference overflows (1e308 and −1e308: ends of opposite
+    sign), ``(1 − u) a0 + u a1`` is used instead, which cannot; the result is
+    clipped into ``[min(a0, a1), max(a0, a1)]`` so rounding never leaves the
+    segment (or the range of doubles).
+    """
+    u = u[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = a0 + u * (a1 - a0)
+        bad = ~np.isfinite(out)
+        if bad.any():
+            out = np.where(bad, (1.0 - u) * a0 + u * a1, out)
+    return np.clip(out, np.minimum(a0, a1), np.maximum(a0, a1))
+
+
+def lerp_keys(a, q: Query):
+    """:func:`lerp` of the per-key rows ``a`` (K, w) between each sample's bracketing keys."""
+    return lerp(a[q.i0], a[q.i1], q.u)
+
+
+def unit(v):
+    """Rows of ``v`` scaled to length 1."""
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)

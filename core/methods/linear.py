@@ -1,0 +1,153 @@
+"""Methods that interpolate each channel on its own: slerp, nlerp, euler, step.
+
+Slerp has a fast path: per key interval it precomputes the arc and the
+weights' constant factors (:func:`interval_table`, its ``prepare`` state) and
+gathers them once per sample (:func:`evaluate_intervals`); screw builds on
+the same table (:mod:`keybake.methods.screw`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..euler import quat_from_euler
+from ..quaternion import SLERP_EPS, quat_slerp
+from .base import Keys, Method, Query, lerp_keys, unit
+
+__all__ = ["Slerp", "Nlerp", "Euler", "Step", "interval_table", "evaluate_intervals", "slerp_plain"]
+
+
+# -- fast slerp / screw: precompute per key interval, gather once per sample --
+#
+# Interval i runs from key i to key next[i] (the Query's i1 for every sample
+# whose i0 is i).  Each per-interval quantity is its own contiguous (K, w)
+# array: numpy is several times slower on strided column views.
+
+
+def interval_table(keys: Keys) -> dict:
+    """Per-interval arrays of slerp (K rows each): the arc θ, 1/sin θ, the keys scaled by it, deltas."""
+    nxt = keys.next_index()
+    q0, q1 = keys.rotation, keys.rotation[nxt]
+    t0, t1 = keys.translation, keys.translation[nxt]
+    theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
+    small = theta < SLERP_EPS
+    inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
+    return dict(next=nxt, t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
+                a=q0 * inv_sin[:, None], b=q1 * inv_sin[:, None], theta=theta, inv_sin=inv_sin,
+                small=small, any_small=bool(small.any()), screw=False)
+
+
+def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
+    """Evaluate slerp (or screw, if ``tab["screw"]``) into the buffers; False if ``q`` is not a bracketing query."""
+    i0 = q.i0
+    if not np.array_equal(tab["next"][i0], q.i1):
+        return False
+    take = lambda name: np.take(tab[name], i0, axis=0)  # noqa: E731
+    u = q.u
+    uc = u[:, None]
+    np.multiply(take("ds"), uc, out=out_s)
+    out_s += take("s0")
+    theta = take("theta")
+    ut = u * theta
+    b = np.sin(ut)
+    theta *= 1.0 - u  # now (1 - u)·θ
+    a = np.sin(theta)
+    sm = tab["small"][i0] if tab["any_small"] else None
+    if sm is not None and not sm.any():
+        sm = None
+    np.multiply(take("a"), a[:, None], out=out_r)
+    g = take("b")
+    g *= b[:, None]
+    out_r += g
+    if tab["screw"]:
+        ratio = b * take("inv_sin")
+        if sm is not None:
+            ratio[sm] = u[sm]
+        np.multiply(take("par"), uc, out=out_t)
+        g = take("perp")
+        g *= (ratio * np.cos(theta))[:, None]
+        out_t += g
+        g = take("cross")
+        g *= (ratio * a)[:, None]
+        out_t -= g
+        out_t += take("t0")
+    else:
+        np.multiply(take("dt"), uc, out=out_t)
+        out_t += take("t0")
+    if sm is not None:  # tiny arcs: normalised lerp (a, b hold the keys themselves there)
+        us, ism = uc[sm], i0[sm]
+        out_r[sm] = unit((1.0 - us) * tab["a"][ism] + us * tab["b"][ism])
+    return True
+
+
+def _linear_ts(keys: Keys, q: Query, out_t, out_s) -> None:
+    out_t[...] = lerp_keys(keys.translation, q)
+    out_s[...] = lerp_keys(keys.scale, q)
+
+
+def slerp_plain(keys: Keys, q: Query, out_t, out_r, out_s) -> None:
+    """Slerp rotation (nlerp below SLERP_EPS), linear translation and scale, per sample."""
+    _linear_ts(keys, q, out_t, out_s)
+    out_r[...] = quat_slerp(keys.rotation[q.i0], keys.rotation[q.i1], q.u, shortest_path=False)
+
+
+class Slerp(Method):
+    name = "slerp"
+    summary = "slerp on the short arc, translation and scale linear"
+
+    def prepare(self, keys):
+        return keys, interval_table(keys)
+
+    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
+        keys, tab = state
+        if not evaluate_intervals(tab, query, out_t, out_r, out_s):
+            slerp_plain(keys, query, out_t, out_r, out_s)
+
+
+class Nlerp(Method):
+    name = "nlerp"
+    summary = "normalised lerp of the quaternions, translation and scale linear"
+
+    def prepare(self, keys):
+        return keys
+
+    def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
+        _linear_ts(keys, query, out_t, out_s)
+        out_r[...] = unit(lerp_keys(keys.rotation, query))
+
+
+class Euler(Method):
+    name = "euler"
+    summary = "linear in the Euler angles of the track's order (keeps multi-turn spins)"
+    needs_euler = True
+    produces_euler = True
+
+    def prepare(self, keys):
+        return keys
+
+    def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
+        _linear_ts(keys, query, out_t, out_s)
+        angles = lerp_keys(keys.euler, query)
+        orders = keys.order[query.i0]
+        for order in np.unique(orders) if len(orders) else ():
+            mask = orders == order
+            out_r[mask] = quat_from_euler(angles[mask], order)
+        if out_e is not None:
+            out_e[...] = angles
+
+
+class Step(Method):
+    name = "step"
+    summary = "the value of the key at or before the sample (held)"
+    needs_euler = True
+    produces_euler = True
+
+    def prepare(self, keys):
+        return keys
+
+    def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
+        i = np.where(query.u >= 1.0, query.i1, query.i0)
+        np.take(keys.translation, i, axis=0, out=out_t)
+        np.take(keys.rotation, i, axis=0, out=out_r)
+        np.take(keys.scale, i, axis=0, out=out_s)
+        if out_e is not None:
+            np.take(keys.euler, i, axis=0, out=out_e)
