@@ -170,8 +170,9 @@ def build_query(keys: Keys, local_times, tracks=None) -> Query:
         The track index of each entry of ``local_times`` (default 0, 1, …),
         so a block of tracks can be bracketed on its own.
     """
-    i0s, i1s, us, firsts, lasts, ts, js = [], [], [], [], [], [], []
-    for j, t in zip(range(len(local_times)) if tracks is None else tracks, local_times):
+    js = list(range(len(local_times)) if tracks is None else tracks)
+    i0s, i1s, us = [], [], []
+    for j, t in zip(js, local_times):
         lo, hi = int(keys.offsets[j]), int(keys.offsets[j + 1])
         kt = keys.times[lo:hi]
         if hi - lo == 1:
@@ -184,16 +185,18 @@ def build_query(keys: Keys, local_times, tracks=None) -> Query:
             i1 = i0 + 1
             k0 = kt[i0]
             u = np.clip((t - k0) / (kt[i1] - k0), 0.0, 1.0)
-        i0s.append(i0 + lo)
-        i1s.append(i1 + lo)
+        i0 += lo
+        i0s.append(i0)
+        i1s.append(i1 + lo if i1 is not i0 else i0)
         us.append(u)
-        firsts.append(np.full(t.shape, lo, np.intp))
-        lasts.append(np.full(t.shape, hi - 1, np.intp))
-        ts.append(np.asarray(t, dtype=np.float64))
-        js.append(np.full(t.shape, j, np.intp))
     cat = lambda a, dt: (a[0] if len(a) == 1 else np.concatenate(a)) if a else np.zeros(0, dt)  # noqa: E731
-    return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), cat(firsts, np.intp), cat(lasts, np.intp),
-                 cat(ts, float), cat(js, np.intp))
+    # per-sample track index, first and last key: one repeat each, not one array per track
+    js = np.asarray(js, dtype=np.intp)
+    sizes = [len(t) for t in local_times]
+    track = np.repeat(js, sizes)
+    return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), np.repeat(keys.offsets[js], sizes),
+                 np.repeat(keys.offsets[js + 1] - 1, sizes), cat([np.asarray(t, np.float64) for t in local_times], float),
+                 track)
 
 
 def lerp(a0, a1, u):
