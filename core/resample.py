@@ -147,9 +147,9 @@ def _check_finite(tracks, times, method: Method, *arrays) -> None:
             k = int(np.flatnonzero(~ok)[0])
             track, t = tracks[k // m], times[k % m]
             raise KeybakeError(
-                f"{method.name}: the interpolated transform overflows at t={t:g} (keys too large for "
-                f"this method); expected keys whose values stay well inside the range of doubles",
-                track=track.label, param="method")
+                f"the {method.name} interpolation overflows (keys too large for this method); "
+                f"expected keys whose values stay well inside the range of doubles",
+                track=track.label, time=float(t), param="method")
 
 
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
@@ -194,7 +194,10 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     if samples.size == 0:
         raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", param="times")
     tracks = animation.tracks
-    t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)
+    try:
+        t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)
+    except KeybakeError as err:  # a track's keys are at fault: name their file
+        raise err.with_context(file=animation.source_path)
     samples = np.array(samples, dtype=np.float64)
     samples.setflags(write=False)
     # evaluate() refused NaN/Inf already; a scale through zero or a method

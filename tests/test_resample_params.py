@@ -61,3 +61,16 @@ def test_explicit_end_before_start_still_names_end(tmp_path):
     path = _file(tmp_path)
     assert_one_error(run_cli(["resample", path, "-o", tmp_path / "out.json", "--start", "10", "--end", "5"]),
                      "keybake: error: --end: expected an end >= the start (10), got 5")
+
+
+def test_interpolation_overflow_names_file_track_time_and_method(tmp_path):
+    """Keys near the top of the doubles: the screw path leaves them; the refusal says where, in fields."""
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(doc_from_arrays(dict(
+        name="/A", times=[0.0, 24.0], translation=[[1e308, 1e308, 0.0], [-1e308, 1e308, 0.0]],
+        rotation=[[1.0, 0, 0, 0], [0.0, 0, 0, 1]]))))
+    with pytest.raises(keybake.KeybakeError) as e:
+        keybake.resample(keybake.load(str(path)), method="screw")
+    err = e.value
+    assert (err.file, err.track, err.param) == (str(path), "/A", "method") and 0 <= err.time <= 24
+    assert "screw" in err.what
