@@ -107,10 +107,33 @@ def test_runtime_method_through_cli_resample_and_diff(smoothstep, tmp_path):
     assert result.code == 0, result.stderr
     baked = json.loads(out.read_text())["tracks"][0]
     _assert_matches(d, np.array(baked["times"]), *(np.array(baked[k]) for k in ("translation", "rotation", "scale")))
-    # diff evaluates B (the keys) at A's (the bake's) times with --method: the same method agrees, slerp does not
-    same = run_cli(["diff", out, src, "--method", "smoothstep"])
-    assert same.code == 0 and "same within tolerance" in same.stdout.decode(), same.stderr
-    assert run_cli(["diff", out, src, "--method", "slerp"]).code == 1
+
+
+
+def test_runtime_method_through_cli_diff(smoothstep, tmp_path):
+    """diff evaluates both sides with --method at the union of key times plus midpoints (its documented times)."""
+    a = dict(name="/A", times=np.array([0.0, 24.0]), translation=np.array([[0.0, 0, 0], [24.0, 0, 0]]))
+    b = dict(name="/A", times=np.array([0.0, 6.0, 24.0]), translation=np.array([[0.0, 0, 0], [0.0, 0, 0], [24.0, 0, 0]]))
+    paths = []
+    for name, d in (("a.json", a), ("b.json", b)):
+        paths.append(tmp_path / name)
+        paths[-1].write_text(json.dumps(doc_from_arrays(d)))
+    keys = np.union1d(a["times"], b["times"])
+    times = np.union1d(keys, (keys[1:] + keys[:-1]) / 2)
+
+    def x(d, eased):  # the method's definition, evaluated independently with np.interp
+        kt = d["times"]
+        i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, len(kt) - 2)
+        u = (times - kt[i]) / (kt[i + 1] - kt[i])
+        return np.interp(kt[i] + (_ease(u) if eased else u) * (kt[i + 1] - kt[i]), kt, d["translation"][:, 0])
+
+    for method, eased in (("smoothstep", True), ("slerp", False)):
+        result = run_cli(["diff", *paths, "--method", method, "--json", "--pos-tol", "100"])
+        assert result.code == 0, result.stderr
+        got = json.loads(result.stdout)["tracks"][0]["pos"]
+        assert got == pytest.approx(np.abs(x(a, eased) - x(b, eased)).max(), abs=1e-9)
+    # the two methods really disagree here (4.40625 vs 6), so the check above tells them apart
+    assert np.abs(x(a, True) - x(b, True)).max() != pytest.approx(np.abs(x(a, False) - x(b, False)).max())
 
 
 def test_cli_help_lists_runtime_method_and_refuses_unknown(smoothstep, tmp_path):
