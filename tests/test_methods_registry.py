@@ -98,7 +98,7 @@ def test_runtime_method_through_evaluate(smoothstep):
     np.testing.assert_array_equal(t2, t)
 
 
-def test_runtime_method_through_cli_resample_and_diff(smoothstep, tmp_path):
+def test_runtime_method_through_cli_resample(smoothstep, tmp_path):
     d = _track_dict(5)
     src = tmp_path / "in.json"
     src.write_text(json.dumps(doc_from_arrays(d)))
