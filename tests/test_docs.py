@@ -288,3 +288,20 @@ def test_schema_command_prints_the_shipped_schema():
     assert result.exit_code == 0, result.output
     shipped = json.loads(_read(os.path.join(REPO, "core", "schema", "keybake.schema.json")))
     assert json.loads(result.stdout) == shipped
+
+
+def test_methods_page_example_registers_a_method_the_cli_uses(tmp_path):
+    """docs/methods.md: the Halfway example, saved as halfway.py, bakes through --method halfway."""
+    import subprocess
+    import sys
+
+    text = _read(os.path.join(DOCS, "methods.md"))
+    code = re.search(r"## Adding a method.*?```python\n(.*?)```", text, re.S).group(1)
+    script = tmp_path / "halfway.py"
+    script.write_text(code, encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script), "resample", "fixtures/examples/arm.json", "-o", "-",
+                           "--step", "6", "--method", "halfway"], cwd=REPO, capture_output=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr.decode()
+    track = json.loads(proc.stdout)["tracks"][0]
+    assert track["times"] == [0, 6, 12, 18, 24]
+    assert [row[0] for row in track["translation"]] == [0, 1, 1, 2, 2]  # as the page says
