@@ -7,34 +7,34 @@ import click
 
 import keybake
 
-from .commands import convert, diff, inspect_cmd, resample
+from . import convert, diff, inspect, resample, schema
+from .flags import flag_of
+from .registry import RegistryGroup, register_command
 from .session import EXIT_BROKEN_PIPE, EXIT_ERROR, EXIT_INTERRUPTED, fail, silence_stdout
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=RegistryGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(keybake.__version__, prog_name="keybake")
 def cli():
     """Resample keyframed 3D transforms with rotation-correct interpolation.
 
-    Reads and writes keybake JSON and OpenUSD (.usda/.usdc/.usd; .usdz read
-    only). '-' is stdin/stdout (JSON unless --input-format/--output-format).
+    Reads and writes every registered format (keybake JSON, OpenUSD: see
+    --input-format/--output-format of each command). '-' is stdin/stdout
+    (JSON unless --input-format/--output-format).
     """
 
 
-for command in (resample, convert, inspect_cmd, diff):
-    cli.add_command(command)
-
-
-def _flag(param) -> str:
-    """An option as users type it (its longest spelling), or an argument's metavar."""
-    if isinstance(param, click.Option):
-        return max(param.opts, key=len)
-    return param.human_readable_name if param is not None else ""
+# The built-in commands: one registration line each.
+register_command(resample.command)
+register_command(convert.command)
+register_command(inspect.command)
+register_command(diff.command)
+register_command(schema.command)
 
 
 def _bad_parameter(e: click.BadParameter) -> str:
     """``--method: expected one of slerp, …, got 'foo'`` from click's wording."""
-    where = _flag(e.param) or (e.param_hint if isinstance(e.param_hint, str) else "")
+    where = flag_of(e.param) or (e.param_hint if isinstance(e.param_hint, str) else "")
     what = " ".join(str(e.message).split())
     ptype = getattr(e.param, "type", None)
     if isinstance(ptype, click.Choice) and " is not one of " in what:
@@ -44,6 +44,27 @@ def _bad_parameter(e: click.BadParameter) -> str:
         got, kind = what.split(" is not a valid ")
         what = f"expected {'a number' if kind.startswith('float') else 'a whole number'}, got {got}"
     return f"{where}: {what}" if where else what
+
+
+def _command(ctx) -> str:
+    """The subcommand's name as typed (``resample``), or "" for the group itself."""
+    names = []
+    while ctx is not None and ctx.parent is not None:
+        names.append(ctx.info_name)
+        ctx = ctx.parent
+    return " ".join(reversed(names))
+
+
+def _usage(e: click.UsageError, what: str, *, where: str | None = None) -> str:
+    """The one style of usage errors: ``COMMAND: WHAT (see keybake COMMAND --help)``.
+
+    WHERE is the flag for a bad value (``--fps: expected a number, got 'x'``),
+    else the subcommand; errors of the group itself have none.
+    """
+    command = _command(e.ctx)
+    where = where if where is not None else command
+    hint = f"(see keybake {command + ' ' if command else ''}--help)"
+    return f"{where}: {what} {hint}" if where else f"{what} {hint}"
 
 
 def main(argv=None):
@@ -63,13 +84,12 @@ def main(argv=None):
     except click.exceptions.NoArgsIsHelpError as e:  # plain `keybake`: the help, as click shows it
         click.echo(e.ctx.get_help(), err=True)
         sys.exit(EXIT_ERROR)
-    except click.MissingParameter as e:
-        fail(f"{e.ctx.command_path if e.ctx else 'keybake'}: {e.format_message()} (see --help)")
+    except click.MissingParameter as e:  # a BadParameter, but worded by click as a whole sentence
+        fail(_usage(e, e.format_message()))
     except click.BadParameter as e:
-        fail(f"{_bad_parameter(e)} (see {e.ctx.command_path if e.ctx else 'keybake'} --help)")
-    except click.UsageError as e:
-        where = e.ctx.command_path if e.ctx else "keybake"
-        fail(f"{where}: {e.format_message()} (see --help)")
+        fail(_usage(e, _bad_parameter(e), where=""))
+    except click.UsageError as e:  # MissingParameter, NoSuchOption, our own UsageErrors
+        fail(_usage(e, e.format_message()))
     except click.ClickException as e:
         fail(e.format_message())
     except KeyboardInterrupt:

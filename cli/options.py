@@ -1,10 +1,24 @@
-"""Shared click options (one definition each, reused by every command)."""
+"""Every click option, declared once (rasterio's options.py style).
+
+Defaults are the library's own (:data:`keybake.RESAMPLE_DEFAULTS`,
+:data:`keybake.compare.DIFF_DEFAULTS`), shown by ``--help``.  Format choices
+and the reader/writer flags of each format are read from the format registry
+(:data:`keybake.formats.FORMATS`) when a command parses its arguments, so the
+command line knows no format by name and a format registered at run time
+brings its own flags.
+"""
 from __future__ import annotations
 
 import click
 
+from keybake.compare import DIFF_DEFAULTS
+from keybake.formats import FORMATS
 from keybake.interpolate import METHODS
-from keybake.sampling import EXTRAPOLATIONS, MAX_SAMPLES
+from keybake.resample import RESAMPLE_DEFAULTS
+from keybake.sampling import EXTRAPOLATIONS
+
+__all__ = ["RegistryChoice", "FormatCommand", "format_params", "common_options", "input_options",
+           "output_options", "sampling_options", "diff_options"]
 
 
 def _compose(*decorators):
@@ -16,6 +30,22 @@ def _compose(*decorators):
     return apply
 
 
+class RegistryChoice(click.Choice):
+    """A choice among the keys of a live registry, read when a value is parsed (not at import)."""
+
+    def __init__(self, keys):
+        self._keys = keys
+        super().__init__(())
+
+    @property
+    def choices(self):
+        return tuple(self._keys())
+
+    @choices.setter
+    def choices(self, _value):  # click.Choice.__init__ assigns it; the registry decides
+        pass
+
+
 def _float_list(ctx, param, value):
     if value is None:
         return None
@@ -25,6 +55,85 @@ def _float_list(ctx, param, value):
         raise click.BadParameter(f"expected comma-separated numbers, got {value!r}") from None
 
 
+# -- format options: built from the registry ------------------------------------------
+
+_ROLE_WORD = {"input": "reader", "output": "writer"}
+_CACHE: dict = {}
+
+
+def _click_option(role: str, declared: list) -> click.Option:
+    """One flag for an option name that one or more formats declare (``declared``: [(Format, Option)])."""
+    first = declared[0][1]
+    choices = [c for _, o in declared for c in (o.choices or ())]
+    defaults = {o.default for _, o in declared}
+    option = click.Option(
+        ["--" + first.name.replace("_", "-"), first.name],
+        type=click.Choice(list(dict.fromkeys(choices))) if choices else first.type,
+        default=first.default if len(defaults) == 1 else None, show_default=len(defaults) == 1,
+        help=first.help,
+    )
+    option.keybake_section = f"{' / '.join(f.title for f, _ in declared)} {role} options"
+    return option
+
+
+def format_params(role: str) -> list:
+    """click options for every reader (``role="input"``) or writer (``"output"``) option of every format."""
+    by_name: dict = {}
+    for fmt in FORMATS.values():
+        for option in fmt.options(role):
+            by_name.setdefault(option.name, []).append((fmt, option))
+    params = []
+    for name, declared in by_name.items():
+        key = (role, name, tuple((f.name, o) for f, o in declared))
+        if key not in _CACHE:
+            _CACHE[key] = _click_option(role, declared)
+        params.append(_CACHE[key])
+    return params
+
+
+class FormatCommand(click.Command):
+    """A command that also takes the reader and/or writer options of every registered format.
+
+    ``roles`` is ``("input",)`` for commands that only read, ``("input",
+    "output")`` for those that also write.  The flags are added when the
+    command parses or prints help, and ``--help`` lists them in one section
+    per format.
+    """
+
+    def __init__(self, *args, roles=("input",), **kwargs):
+        super().__init__(*args, **kwargs)
+        self.roles = tuple(roles)
+
+    def format_option_params(self, ctx, role: str) -> list:
+        own = {p.name for p in self.params}
+        return [p for p in format_params(role) if p.name not in own] if role in self.roles else []
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        extra = [p for role in self.roles for p in self.format_option_params(ctx, role)]
+        help_option = self.get_help_option(ctx)
+        if help_option is not None and params and params[-1] is help_option:
+            return params[:-1] + extra + [help_option]
+        return params + extra
+
+    def format_options(self, ctx, formatter):
+        sections: dict = {}
+        general = []
+        for param in self.get_params(ctx):
+            record = param.get_help_record(ctx)
+            if record is not None:
+                section = getattr(param, "keybake_section", None)
+                (sections.setdefault(section, []) if section else general).append(record)
+        if general:
+            with formatter.section("Options"):
+                formatter.write_dl(general)
+        for title, records in sections.items():
+            with formatter.section(title[0].upper() + title[1:]):
+                formatter.write_dl(records)
+
+
+# -- options shared by commands -----------------------------------------------------
+
 common_options = _compose(
     click.option("-q", "--quiet", is_flag=True, help="Print no warnings or progress."),
     click.option("--debug", is_flag=True, help="Show tracebacks on errors."),
@@ -32,31 +141,53 @@ common_options = _compose(
 )
 
 input_options = _compose(
-    click.option("--input-format", type=click.Choice(["json", "usd"]), help="Input format (default: by extension; stdin: json)."),
-    click.option("--select", "select", multiple=True, metavar="GLOB", help="Only tracks whose prim path matches GLOB (repeatable)."),
+    click.option("--input-format", type=RegistryChoice(lambda: FORMATS),
+                 help="Input format (default: by extension; stdin: json)."),
+    click.option("--select", "select", multiple=True, metavar="GLOB",
+                 help="Only tracks whose prim path matches GLOB (repeatable)."),
 )
 
 output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
-    click.option("--output-format", type=click.Choice(["json", "usd"]), help="Output format (default: by extension; stdout: json)."),
-    click.option("--usd-ops", type=click.Choice(["trs", "matrix", "euler"]), default="trs", show_default=True,
-                 help="USD ops to author: translate/orient/scale, one transform matrix, or translate/rotate<order>/scale."),
-    click.option("--usd-layout", type=click.Choice(["overlay", "flatten", "delta"]), default="overlay", show_default=True,
-                 help="USD output: an overlay sublayering the input, one flattened stage, or only the overs."),
-    click.option("--precision", type=click.Choice(["double", "float"]), default="double", show_default=True,
-                 help="Precision of authored USD values."),
+    click.option("--output-format", type=RegistryChoice(lambda: FORMATS),
+                 help="Output format (default: by extension; stdout: json)."),
 )
 
+_R = RESAMPLE_DEFAULTS
+
+
+
+def method_option(default: str, help: str):
+    """``--method``, one declaration for every command that evaluates tracks."""
+    return click.option("--method", type=RegistryChoice(lambda: METHODS), default=default, show_default=True, help=help)
+
+
 sampling_options = _compose(
-    click.option("--fps", type=float, help="Samples per second (default: the source's framesPerSecond)."),
-    click.option("--step", type=float, help="Time codes between samples (instead of --fps)."),
-    click.option("--times", callback=_float_list, metavar="LIST", help="Explicit comma-separated sample times."),
-    click.option("--start", type=float, help="First sample time (default: source start, else first key)."),
-    click.option("--end", type=float, help="Last sample time (default: source end, else last key)."),
-    click.option("--method", type=click.Choice(list(METHODS)), default="slerp", show_default=True, help="Interpolation."),
-    click.option("--keep-keys", is_flag=True, help="Also sample at every original key time in range."),
-    click.option("--extrapolate", type=click.Choice(list(EXTRAPOLATIONS)), default="hold", show_default=True,
+    click.option("--fps", type=float, default=_R["fps"], help="Samples per second (default: the source's framesPerSecond)."),
+    click.option("--step", type=float, default=_R["step"], help="Time codes between samples (instead of --fps)."),
+    click.option("--times", callback=_float_list, default=_R["times"], metavar="LIST",
+                 help="Explicit comma-separated sample times."),
+    click.option("--start", type=float, default=_R["start"], help="First sample time (default: source start, else first key)."),
+    click.option("--end", type=float, default=_R["end"], help="Last sample time (default: source end, else last key)."),
+    method_option(_R["method"], "Interpolation."),
+    click.option("--keep-keys", is_flag=True, default=_R["keep_keys"], help="Also sample at every original key time in range."),
+    click.option("--extrapolate", type=click.Choice(list(EXTRAPOLATIONS)), default=_R["extrapolate"], show_default=True,
                  help="Outside a track's keys."),
-    click.option("--max-samples", type=int, default=MAX_SAMPLES, show_default=True,
+    click.option("--max-samples", type=int, default=_R["max_samples"], show_default=True,
                  help="Refuse when samples x tracks exceeds this."),
 )
+
+_D = DIFF_DEFAULTS
+
+diff_options = _compose(
+    method_option(_D["method"], "How B is evaluated at A's sample times."),
+    click.option("--rot-tol", type=float, default=_D["rot_tol"], show_default=True, help="Degrees."),
+    click.option("--pos-tol", type=float, default=_D["pos_tol"], show_default=True, help="Scene units."),
+    click.option("--scale-tol", type=float, default=_D["scale_tol"], show_default=True, help="Absolute."),
+    click.option("--shell", type=float, default=_D["shell"], metavar="R",
+                 help="Also measure displacement of virtual vertices at distance R."),
+    click.option("--mesh", "mesh", type=str, metavar="FILE", help="Also measure displacement of this mesh's vertices."),
+    click.option("--dist-tol", type=float, default=_D["dist_tol"], show_default=True, help="Tolerance for --shell/--mesh."),
+)
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")

@@ -19,25 +19,45 @@ import click
 import keybake
 from keybake.errors import KeybakeError, KeybakeWarning
 
+from .flags import flag_for
+
 EXIT_DIFFERENT = 1
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report Ctrl-C
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as shells report a reader that went away
 
 
+_GIVEN = (click.core.ParameterSource.COMMANDLINE, click.core.ParameterSource.ENVIRONMENT)
+
+
 class Session:
-    """What a command needs: the flags, and loaders/savers that report errors."""
+    """What a command needs: the flags, and loaders/savers that report errors.
+
+    :meth:`load` and :meth:`save` pass on the reader/writer options of the
+    formats (``--usd-ops``…) that the user actually gave, so a default never
+    reaches a format that does not take it, and one given for the wrong
+    format is refused by the library with the option's name.
+    """
 
     def __init__(self, quiet=False, debug=False, strict=False):
         self.quiet, self.debug, self.strict = quiet, debug, strict
         self.warnings: list[str] = []
+        self.ctx = click.get_current_context(silent=True)
+        self.flag_for = flag_for(self.ctx)
+
+    def given(self, role: str) -> dict:
+        """The format options for ``role`` ("input"/"output") given on the command line."""
+        command = self.ctx.command if self.ctx is not None else None
+        if command is None or not hasattr(command, "format_option_params"):
+            return {}
+        return {p.name: self.ctx.params[p.name] for p in command.format_option_params(self.ctx, role)
+                if self.ctx.get_parameter_source(p.name) in _GIVEN}
 
     def load(self, path, *, input_format=None, select=()):
-        options = {"select": list(select)} if select else {}
-        return keybake.load(path, format=input_format, **options)
+        return keybake.load(path, format=input_format, select=list(select) or None, **self.given("input"))
 
-    def save(self, animation, path, *, output_format=None, **usd_options):
-        keybake.save(animation, path, format=output_format, **usd_options)
+    def save(self, animation, path, *, output_format=None):
+        keybake.save(animation, path, format=output_format, **self.given("output"))
 
     def progress(self, message: str) -> None:
         if not self.quiet and sys.stderr.isatty():
@@ -52,7 +72,7 @@ def _on_warning(session: Session):
             if session.debug:
                 click.echo(f"keybake: debug: {category.__name__}: {message} ({filename}:{lineno})", err=True)
             return
-        text = _one_line(str(message))
+        text = _one_line(message.render(session.flag_for) if isinstance(message, KeybakeWarning) else str(message))
         session.warnings.append(text)
         if not session.quiet:
             click.echo(f"keybake: warning: {text}", err=True)
@@ -84,11 +104,11 @@ def session(quiet=False, debug=False, strict=False, **_):
     except KeybakeError as e:
         if debug:
             raise
-        fail(str(e))
+        fail(e.render(s.flag_for))
     except KeybakeWarning as e:
         if debug:
             raise
-        fail(f"{e} (a warning; --strict makes warnings errors)")
+        fail(f"{e.render(s.flag_for)} (a warning; --strict makes warnings errors)")
     except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
         raise  # usage errors: cli/main.py words them
     except KeyboardInterrupt:

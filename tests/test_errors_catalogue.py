@@ -191,7 +191,7 @@ OPTION_CASES = {
                               ["keybake: error: --max-samples: 241 samples x 1 tracks = 241 samples",
                                "exceeds the limit of 100"]),
     "max-samples-zero": (_ok, ["--max-samples", "0"], ["keybake: error: --max-samples: expected a positive whole number, got 0"]),
-    "unknown-option": (_ok, ["--fsp", "30"], ["keybake: error: keybake resample: No such option", "--fsp"]),
+    "unknown-option": (_ok, ["--fsp", "30"], ["keybake: error: resample: No such option", "--fsp"]),
 }
 
 
@@ -407,10 +407,10 @@ def test_debug_shows_the_traceback(tmp_path):
 # -- usage ------------------------------------------------------------------------
 
 @pytest.mark.parametrize("args, pieces", [
-    (["resample"], ["keybake: error: keybake resample: Missing argument 'INPUT...'"]),
-    (["inspect"], ["keybake: error: keybake inspect: Missing argument 'INPUT'"]),
-    (["resample", "in.json"], ["keybake: error: keybake resample: missing -o/--output"]),
-    (["frobnicate"], ["keybake: error: keybake: No such command 'frobnicate'"]),
+    (["resample"], ["keybake: error: resample: Missing argument 'INPUT...'"]),
+    (["inspect"], ["keybake: error: inspect: Missing argument 'INPUT'"]),
+    (["resample", "in.json"], ["keybake: error: resample: missing -o/--output"]),
+    (["frobnicate"], ["keybake: error: No such command 'frobnicate'"]),
     (["resample", "in.json", "-o", "out.json", "--fps"], ["keybake: error: ", "'--fps' requires an argument"]),
 ], ids=["no-input", "inspect-no-input", "no-output", "unknown-command", "option-without-value"])
 def test_usage_errors(tmp_path, args, pieces):

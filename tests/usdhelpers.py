@@ -44,8 +44,13 @@ def run(*args, expect: int = 0):
 
 
 def bake_json(src: str, out: str, args) -> dict:
-    """``keybake resample SRC -o OUT.json ARGS``, parsed (USD layout/op flags are ignored by JSON)."""
-    run("resample", src, "-o", out, *args)
+    """``keybake resample SRC -o OUT.json ARGS``, parsed, without USD's writer flags (refused for JSON output)."""
+    from keybake.formats import format_for
+
+    usd_flags = {"--" + o.name.replace("_", "-") for o in format_for("x.usda", role="output").writer_options}
+    args = [str(a) for a in args]
+    kept = [a for i, a in enumerate(args) if a not in usd_flags and (i == 0 or args[i - 1] not in usd_flags)]
+    run("resample", src, "-o", out, *kept)
     with open(out, encoding="utf-8") as f:
         return json.load(f)
 

@@ -22,51 +22,38 @@ from ..errors import KeybakeError, warn
 from ..model import Animation
 from .base import Format, Option
 
-__all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination", "FORMATS"]
+__all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
+           "FORMATS", "batch_target", "select_tracks", "resolve_options"]
 
 
+#: The registry: format name -> :class:`Format`, in registration order (live:
+#: the command line reads it at parse time).
 FORMATS: dict[str, Format] = {}
+
+#: The format of ``-`` (stdin/stdout) when none is named.
+STDIO_FORMAT = "json"
 
 
 def register(fmt: Format) -> Format:
-    FORMATS[fmt.name] = fmt
+    """Add ``fmt`` to :data:`FORMATS` (replacing one of the same name); return it."""
+    FORMATS[fmt.name] = _interim_usd_options(fmt)
     return fmt
 
 
-USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
-
-
-def _usd_call(name: str):
-    """A stand-in that imports the USD module (and pxr, ~0.5 s) only when used."""
-
-    def call(*args, **kwargs):
-        from . import usd_format
-
-        return getattr(usd_format, name)(*args, **kwargs)
-
-    return call
-
-
-def _ensure_registered() -> None:
-    # Per format: importing one format module first (e.g. usd_format) must not hide the other.
-    if "json" not in FORMATS:
-        from . import json_format  # noqa: F401
-    if "usd" not in FORMATS:
-        register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"),
-                        write=_usd_call("write_usd"), stdio_extension=".usda"))
-
-
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
-    """The :class:`Format` for ``path`` (by extension) or the named ``format``."""
-    _ensure_registered()
+    """The :class:`Format` for ``path`` (by extension) or the named ``format``.
+
+    ``path`` None or ``"-"`` means stdin/stdout: :data:`STDIO_FORMAT` unless
+    ``format`` names another.
+    """
     if format:
         key = format.lower().lstrip(".")
         for fmt in FORMATS.values():
             if key == fmt.name or "." + key in fmt.extensions:
                 return fmt
-        raise KeybakeError(f"unknown {role} format {format!r}; expected one of {sorted(FORMATS)}")
+        raise KeybakeError(f"expected one of {', '.join(FORMATS)}, got {format!r}", param=f"{role}_format")
     if path in (None, "-"):
-        return FORMATS["json"]
+        return FORMATS[STDIO_FORMAT]
     ext = os.path.splitext(str(path))[1].lower()
     for fmt in FORMATS.values():
         if ext in fmt.extensions:
@@ -76,6 +63,62 @@ def format_for(path: str | None, format: str | None = None, *, role: str = "inpu
         f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or --{role}-format)",
         file=str(path),
     )
+
+
+def batch_target(path: str, out_dir: str, *, input_format: str | None = None,
+                 output_format: str | None = None) -> str:
+    """Where a batch writes the bake of ``path`` inside ``out_dir``.
+
+    The rule: the output has the input's base name.  Its format is
+    ``output_format`` if given, else the input's own format.  Its extension
+    is the input's extension if that format writes it (``shot.usdc`` stays
+    ``.usdc``), else the format's first ``write_extensions`` entry (a
+    ``.json`` input baked to USD becomes ``.usda``; a read-only ``.usdz``
+    becomes what USD writes first).  Standard input (``-``) is named
+    ``stdin`` with the extension of its format.
+    """
+    if str(path) == "-":
+        base, ext = "stdin", format_for(None, input_format).stdio_extension
+    else:
+        base, ext = os.path.splitext(os.path.basename(str(path)))
+    source = format_for(None if str(path) == "-" else path, input_format)
+    target = format_for(None, output_format, role="output") if output_format else source
+    if not target.writes(ext):
+        ext = target.write_extensions[0]
+    return os.path.join(out_dir, base + ext)
+
+
+def resolve_options(fmt: Format, options: dict, role: str, label: str) -> dict:
+    """``options`` checked against what ``fmt`` declares, with its defaults filled in.
+
+    Parameters
+    ----------
+    fmt : Format
+    options : dict
+        Reader (``role="input"``) or writer (``role="output"``) options as given.
+    label : str
+        The file, for the message ("baked.json", "-").
+
+    Raises
+    ------
+    KeybakeError
+        With ``param`` set to the option: one ``fmt`` does not declare
+        (``only for USD output, got JSON output baked.json``), or a value
+        outside the option's ``choices``.
+    """
+    declared = {o.name: o for o in fmt.options(role)}
+    for name, value in options.items():
+        option = declared.get(name)
+        if option is None:
+            owners = [f.title for f in FORMATS.values() if any(o.name == name for o in f.options(role))]
+            if owners:
+                raise KeybakeError(f"only for {' or '.join(owners)} {role}, got {fmt.title} {role} {label}", param=name)
+            raise KeybakeError(f"expected one of {', '.join(declared) or 'no options'} for {fmt.title} {role}, "
+                               f"got {name!r}", param=name)
+        if option.choices is not None and value not in option.choices:
+            raise KeybakeError(f"expected one of {', '.join(map(str, option.choices))}, got {value!r}", param=name)
+    defaults = {o.name: o.default for o in declared.values() if o.default is not None}
+    return {**defaults, **options}
 
 
 def _label(path_or_file) -> str:
@@ -92,7 +135,22 @@ def _stdio(name: str):
     return getattr(stream, "buffer", stream)
 
 
-def load(path_or_file, format: str | None = None, **options) -> Animation:
+def select_tracks(animation: Animation, select, *, file: str | None = None) -> Animation:
+    """Keep the tracks whose name (prim path) matches any fnmatch glob of ``select``.
+
+    The one place a selection is applied and judged, for every format.  A
+    selection that matches nothing is a warning naming the globs and the file.
+    """
+    if not select:
+        return animation
+    keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
+    if not keep:
+        # issue 9 makes this an error unless allow_empty: replace this line with a raise
+        warn(f"{' '.join(select)} matched no track", file=file, param="select")
+    return animation.replace(tracks=keep)
+
+
+def load(path_or_file, format: str | None = None, *, select=None, **options) -> Animation:
     """Read an animation.
 
     Parameters
@@ -100,26 +158,27 @@ def load(path_or_file, format: str | None = None, **options) -> Animation:
     path_or_file : str, os.PathLike or binary file object
         ``"-"`` reads standard input.
     format : str, optional
-        ``"json"`` or ``"usd"``; default: by extension (stdin: JSON).
+        A registered format's name (``"json"``, ``"usd"``); default: by
+        extension (stdin: :data:`STDIO_FORMAT`).
+    select : list of str, optional
+        fnmatch globs on track names (prim paths); only matching tracks are
+        kept, whatever the format (:func:`select_tracks`).
     **options
-        ``select``: a list of fnmatch globs on track names (prim paths);
-        only matching tracks are kept, whatever the format.
+        Reader options the format declares (``Format.reader_options``); one
+        it does not declare is a :class:`KeybakeError` naming it.
     """
-    animation = _read(path_or_file, format, **options)
-    select = options.get("select")
-    if select:
-        keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
-        if not keep and animation.tracks:
-            warn(f"--select {' '.join(select)} matched none of the {len(animation.tracks)} tracks", file=_label(path_or_file))
-        animation = animation.replace(tracks=keep)
-    return animation
+    label = _label(path_or_file)
+    fmt = format_for(None if label == "-" or not isinstance(path_or_file, (str, os.PathLike)) else label, format)
+    options = resolve_options(fmt, options, "input", label)
+    if select and fmt.reads_selection:
+        options["select"] = list(select)
+    return select_tracks(_read(path_or_file, fmt, **options), select, file=label)
 
 
-def _read(path_or_file, format, **options) -> Animation:
+def _read(path_or_file, fmt: Format, **options) -> Animation:
     label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         path = str(path_or_file)
-        fmt = format_for(path, format)
         if not os.path.exists(path):
             raise KeybakeError("no such file", file=path)
         if os.path.isdir(path):
@@ -131,7 +190,6 @@ def _read(path_or_file, format, **options) -> Animation:
     data = stream.read()
     if isinstance(data, str):
         data = data.encode()
-    fmt = format_for(None if label == "-" else label, format)
     if fmt.loads is not None:
         return fmt.loads(data, label, **options)
     with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
@@ -150,17 +208,23 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
     path_or_file : str, os.PathLike or binary file object
         ``"-"`` writes standard output.
     format : str, optional
-        ``"json"`` or ``"usd"``; default: by extension (stdout: JSON).
+        A registered format's name; default: by extension (stdout:
+        :data:`STDIO_FORMAT`).
     **options
-        Writer options (USD: ``usd_layout``, ``usd_ops``, ``precision``).
+        Writer options the format declares (``Format.writer_options``, e.g.
+        USD's ``usd_layout``, ``usd_ops``, ``precision``); one it does not
+        declare is a :class:`KeybakeError` naming it and the format.
     """
+    label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         final = str(path_or_file)
         fmt = format_for(final, format, role="output")
+        options = resolve_options(fmt, options, "output", label)
         with atomic_output(final) as tmp:
             fmt.write(animation, tmp, final_path=final, **options)
         return
     fmt = format_for(None, format, role="output")
+    options = resolve_options(fmt, options, "output", label)
     stream = _stdio("stdout") if str(path_or_file) == "-" else path_or_file
     if fmt.dumps is not None:
         data = fmt.dumps(animation, **options)
@@ -176,7 +240,7 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
     except BrokenPipeError:
         raise  # the reader went away (``| head``): the CLI exits quietly
     except OSError as e:
-        raise _oserror(e, _label(path_or_file)) from None
+        raise _oserror(e, label) from None
 
 
 def _oserror(e: OSError, path: str, doing: str = "cannot write") -> KeybakeError:
@@ -279,3 +343,44 @@ def atomic_output(final_path: str):
         if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
             raise _oserror(exc, label) from None
         raise
+
+
+# INTERIM until core/formats/usd/ lands (helper "usd" replaces this block with
+# its one registration line): USD declared here, importing pxr only when used.
+USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
+_USD_WRITER_OPTIONS = (
+    Option("usd_layout", default="overlay", choices=("overlay", "flatten", "delta"),
+           help="USD output: an overlay sublayering the input, one flattened stage, or only the overs."),
+    Option("usd_ops", default="trs", choices=("trs", "matrix", "euler"),
+           help="USD ops to author: translate/orient/scale, one transform matrix, or translate/rotate<order>/scale."),
+    Option("precision", default="double", choices=("double", "float"), help="Precision of authored USD values."),
+)
+
+
+def _usd_call(name: str):
+    def call(*args, **kwargs):
+        from . import usd_format
+
+        return getattr(usd_format, name)(*args, **kwargs)
+
+    return call
+
+
+def _interim_usd_options(fmt: Format) -> Format:
+    # usd_format.py registers itself again, without options, when imported.
+    if fmt.name == "usd" and not fmt.writer_options:
+        import dataclasses
+
+        fmt = dataclasses.replace(fmt, writer_options=_USD_WRITER_OPTIONS, write_extensions=USD_EXTENSIONS[:3])
+    return fmt
+
+
+
+
+# -- the built-in formats: one registration line each ------------------------------
+
+from . import json_format  # noqa: E402
+
+register(json_format.FORMAT)
+register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"), write=_usd_call("write_usd"),
+                stdio_extension=".usda"))  # INTERIM (see above)

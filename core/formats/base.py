@@ -69,6 +69,11 @@ class Format:
         Extensions it writes; default ``extensions``.
     reader_options, writer_options : tuple of Option
         What its reader / writer accept besides the path.
+    reads_selection : bool
+        The reader takes ``select`` (a list of globs on track names) and may
+        skip unselected tracks while reading, as an optimisation only:
+        :func:`keybake.formats.load` still filters and reports an empty
+        selection itself, the same way for every format.
     """
 
     name: str
@@ -82,6 +87,15 @@ class Format:
     write_extensions: Optional[tuple] = None
     reader_options: tuple = ()
     writer_options: tuple = ()
+    reads_selection: bool = False
+
+    def options(self, role: str) -> tuple:
+        """The reader (``role="input"``) or writer (``role="output"``) options."""
+        return self.reader_options if role == "input" else self.writer_options
+
+    def writes(self, extension: str) -> bool:
+        """True if ``extension`` (``".usdc"``, any case) is one this format writes."""
+        return extension.lower() in self.write_extensions
 
     def __post_init__(self):
         if not self.title:

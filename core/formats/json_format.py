@@ -28,18 +28,23 @@ from ..euler import quat_from_euler
 from ..matrix import trs_from_matrix
 from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle, quat_make_continuous
-from . import Format, register
+from .base import Format
 
-__all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema"]
+__all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema", "schema_text", "FORMAT"]
 
 ROTATION_FORMS = ("rotation", "euler", "axisAngle", "matrix")
 CHANNEL_WIDTH = {"translation": 3, "rotation": 4, "scale": 3, "axisAngle": 4}
 
 
+def schema_text() -> str:
+    """The JSON Schema of format version 1, as shipped in the package (its exact text)."""
+    return resources.files("keybake").joinpath("schema/keybake.schema.json").read_text()
+
+
 @functools.lru_cache(maxsize=1)
 def schema() -> dict:
-    """The JSON Schema of format version 1, as shipped in the package."""
-    return json.loads(resources.files("keybake").joinpath("schema/keybake.schema.json").read_text())
+    """The JSON Schema of format version 1, parsed."""
+    return json.loads(schema_text())
 
 
 @functools.lru_cache(maxsize=1)
@@ -66,7 +71,9 @@ def _describe(error) -> str:
     if v == "required":
         return error.message.replace("is a required property", "is required but missing")
     if v == "additionalProperties":
-        return f"unexpected field(s): {error.message.split('(')[-1].rstrip(')')}"
+        known = error.schema.get("properties", {})
+        extra = [k for k in error.instance if k not in known]
+        return f"unexpected field(s): {', '.join(map(repr, extra))} {'was' if len(extra) == 1 else 'were'} unexpected"
     if v in ("minItems", "maxItems"):
         n = len(error.instance)
         return f"expected {'at least' if v == 'minItems' else 'at most'} {error.validator_value} items, got {n}"
@@ -76,14 +83,14 @@ def _describe(error) -> str:
 
 
 def _schema_error(doc, base=(), schema_ref=None):
-    """The first schema violation of ``doc`` as a KeybakeError, or None."""
+    """The first schema violation of ``doc`` (found at the pointer parts ``base``) as a KeybakeError, or None."""
     validator = _validator()
     if schema_ref is not None:
         validator = validator.evolve(schema={"$ref": schema_ref, "$defs": schema()["$defs"]})
     error = next(iter(sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))), None)
     if error is None:
         return None
-    return KeybakeError(_describe(error), where=_pointer(list(base) + list(error.absolute_path)))
+    return KeybakeError(_describe(error), pointer=_pointer(list(base) + list(error.absolute_path)))
 
 
 def _skeleton(doc):
@@ -101,74 +108,77 @@ def _skeleton(doc):
     return cut
 
 
-def _numbers(value, pointer: str, ref: str, tail: tuple) -> np.ndarray:
-    """Convert a channel to float64 with shape (rows,) + tail, strictly."""
+def _numbers(value, parts: tuple, ref: str, tail: tuple) -> np.ndarray:
+    """Convert the channel at pointer ``parts`` to float64 with shape (rows,) + tail, strictly."""
     arr = None
     try:
         arr = np.array(value)
     except (ValueError, TypeError):
         pass
     if arr is None or arr.dtype.kind not in "fiu" or arr.shape[1:] != tail or arr.ndim != 1 + len(tail):
-        base = [p for p in pointer.split("/") if p]
-        err = _schema_error(value, base, ref)
-        raise err or KeybakeError(f"expected rows of {tail} numbers, got {json.dumps(value)[:60]}", where=pointer)
+        err = _schema_error(value, parts, ref)
+        raise err or KeybakeError(f"expected rows of {tail} numbers, got {json.dumps(value)[:60]}",
+                                  pointer=_pointer(parts))
     arr = arr.astype(np.float64)
     bad = ~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1)
     if bad.any():
-        raise KeybakeError("expected finite numbers, got NaN or Inf", where=f"{pointer}/{int(np.flatnonzero(bad)[0])}")
+        raise KeybakeError("expected finite numbers, got NaN or Inf", pointer=_pointer(parts + (int(np.flatnonzero(bad)[0]),)))
     return arr
 
 
-def _rotation(raw: dict, ptr: str, n: int, label: str):
-    """Rotation (and for matrices translation/scale) of one track."""
+def _rotation(raw: dict, at: tuple):
+    """Rotation (and for matrices translation/scale) of the track at pointer parts ``at``."""
     forms = [f for f in ROTATION_FORMS if f in raw]
     if len(forms) > 1:
-        raise KeybakeError(f"expected at most one rotation form, got {' and '.join(forms)}", where=ptr)
+        raise KeybakeError(f"expected at most one rotation form, got {' and '.join(forms)}", pointer=_pointer(at))
     extra = {}
     if "euler" in raw:
-        degrees = _numbers(raw["euler"]["degrees"], f"{ptr}/euler/degrees", "#/$defs/rows3", (3,))
+        degrees = _numbers(raw["euler"]["degrees"], at + ("euler", "degrees"), "#/$defs/rows3", (3,))
         order = raw["euler"]["order"]
         extra = dict(euler=degrees, euler_order=order, source=f"euler:{order}")
         return quat_from_euler(degrees, order), extra
     if "axisAngle" in raw:
-        aa = _numbers(raw["axisAngle"], f"{ptr}/axisAngle", "#/$defs/rows4", (4,))
+        aa = _numbers(raw["axisAngle"], at + ("axisAngle",), "#/$defs/rows4", (4,))
         zero = np.all(aa[:, :3] == 0, axis=1)
         if zero.any():
-            raise KeybakeError("expected a non-zero axis, got (0, 0, 0)", where=f"{ptr}/axisAngle/{int(np.flatnonzero(zero)[0])}")
+            raise KeybakeError("expected a non-zero axis, got (0, 0, 0)",
+                               pointer=_pointer(at + ("axisAngle", int(np.flatnonzero(zero)[0]))))
         return quat_from_axis_angle(aa[:, :3], np.radians(aa[:, 3])), dict(source="axisAngle")
     if "matrix" in raw:
         for ch in ("translation", "scale"):
             if ch in raw:
-                raise KeybakeError(f"expected matrix alone, got matrix and {ch}", where=ptr)
-        m = _numbers(raw["matrix"], f"{ptr}/matrix", "#/$defs/matrix4", (4, 4))
+                raise KeybakeError(f"expected matrix alone, got matrix and {ch}", pointer=_pointer(at))
+        m = _numbers(raw["matrix"], at + ("matrix",), "#/$defs/matrix4", (4, 4))
         try:
             t, q, s, sheared = trs_from_matrix(m)
-        except KeybakeError as e:
-            raise KeybakeError(e.what, pointer=f"{ptr}/matrix/{e.key}") from None
+        except KeybakeError as e:  # the model names the key; the pointer says where it is in the document
+            raise e.with_context(pointer=_pointer(at + ("matrix",) + (() if e.key is None else (e.key,))))
         if sheared.any():
             i = int(np.flatnonzero(sheared)[0])
-            warn(f"shear dropped from {int(sheared.sum())} matrix key(s)", where=f"{ptr}/matrix/{i}")
+            warn(f"shear dropped from {int(sheared.sum())} matrix key(s)", pointer=_pointer(at + ("matrix", i)))
         return q, dict(translation=t, scale=s, source="matrix")
     if "rotation" in raw:
-        return _numbers(raw["rotation"], f"{ptr}/rotation", "#/$defs/rows4", (4,)), {}
+        return _numbers(raw["rotation"], at + ("rotation",), "#/$defs/rows4", (4,)), {}
     return None, {}
 
 
+#: Where the model's ``rotation`` channel lives in a track object, per rotation form.
+_ROTATION_FIELD = {"euler": ("euler", "degrees"), "axisAngle": ("axisAngle",), "matrix": ("matrix",)}
+
+
 def _track(raw: dict, i: int) -> Track:
-    ptr = f"/tracks/{i}"
-    times = _numbers(raw["times"], f"{ptr}/times", "#/$defs/track/properties/times", ())
-    rotation, extra = _rotation(raw, ptr, len(times), raw["name"])
-    channels = {ch: _numbers(raw[ch], f"{ptr}/{ch}", "#/$defs/rows3", (3,)) for ch in ("translation", "scale") if ch in raw}
+    at = ("tracks", i)
+    times = _numbers(raw["times"], at + ("times",), "#/$defs/track/properties/times", ())
+    rotation, extra = _rotation(raw, at)
+    channels = {ch: _numbers(raw[ch], at + (ch,), "#/$defs/rows3", (3,)) for ch in ("translation", "scale") if ch in raw}
     channels.update({k: v for k, v in extra.items() if k in ("translation", "scale")})
+
     def locate(e):
-        """Point an error or warning from the model at the JSON value."""
-        channel = e.channel
-        if channel == "rotation" and "euler" in raw:
-            channel = "euler/degrees"
-        elif channel == "rotation" and "axisAngle" in raw:
-            channel = "axisAngle"
-        parts = [ptr] + ([channel] if channel else []) + ([str(e.key)] if e.key is not None else [])
-        return e.with_context(pointer="/".join(parts))
+        """Point an error or warning at the JSON value, from the channel and key the model set."""
+        field = (e.channel,) if e.channel else ()
+        if e.channel == "rotation":
+            field = next((_ROTATION_FIELD[f] for f in _ROTATION_FIELD if f in raw), field)
+        return e.with_context(pointer=_pointer(at + field + (() if e.key is None else (e.key,))))
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -224,15 +234,14 @@ def _animation_from_dict(doc, label: str) -> Animation:
     except RecursionError:
         # absurdly nested input; the schema validator recursed too deep.  Only
         # now pay for a walk of the document to say where.
-        where = _too_deep(doc) or "/"
         raise KeybakeError(f"expected at most {MAX_DEPTH} levels of nesting, got more", file=label,
-                           where=where) from None
+                           pointer=_too_deep(doc) or "/") from None
 
 
 def _animation_from_dict_checked(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
-            raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", where="/")
+            raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
         err = _schema_error(_skeleton(doc))
         if err:
             raise err
@@ -240,7 +249,8 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
         seen = {}
         for i, t in enumerate(tracks):
             if t.label in seen:
-                raise KeybakeError(f"duplicate track {t.label!r}, first at /tracks/{seen[t.label]}; expected unique names", where=f"/tracks/{i}/name")
+                raise KeybakeError(f"duplicate track {t.label!r}, first at /tracks/{seen[t.label]}; expected unique names",
+                                   pointer=_pointer(("tracks", i, "name")))
             seen[t.label] = i
         meta = {k: doc[k] for k in ("upAxis", "metersPerUnit") if k in doc}
         return Animation(
@@ -268,7 +278,7 @@ def _gc_paused():
             gc.enable()
 
 
-def loads_json(data: bytes, label: str = "-", **_ignored) -> Animation:
+def loads_json(data: bytes, label: str = "-") -> Animation:
     """Parse keybake JSON bytes; ``label`` names the source in errors."""
     with _gc_paused():
         try:
@@ -285,7 +295,7 @@ _NUMBER = re.compile(r"-?\d[\d.eE+-]*")
 
 def _syntax_message(e) -> str:
     """orjson's reason, reworded for the non-finite numbers people do write."""
-    msg = str(e).split(": line ")[0]
+    msg = e.msg  # orjson's reason, without its "line L column C (char N)"
     doc = e.doc if isinstance(e.doc, str) else ""
     pos = e.pos - 1 if 0 < e.pos <= len(doc) and doc[e.pos - 1] == "-" else e.pos  # -Infinity
     token = _NON_FINITE.match(doc, pos) if doc else None
@@ -302,7 +312,7 @@ def _syntax_message(e) -> str:
     return f"invalid JSON: {msg}"
 
 
-def read_json(path: str, *, label: str | None = None, **_ignored) -> Animation:
+def read_json(path: str, *, label: str | None = None) -> Animation:
     try:
         with open(path, "rb") as f:
             data = f.read()
@@ -372,16 +382,17 @@ def _pieces(animation: Animation):
     yield b"\n  ]\n}\n"
 
 
-def dumps_json(animation: Animation, **_ignored) -> bytes:
+def dumps_json(animation: Animation) -> bytes:
     """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline)."""
     return b"".join(_pieces(animation))
 
 
-def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None, **_ignored) -> None:
+def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None) -> None:
     with open(tmp_path, "wb") as f:
         for piece in _pieces(animation):  # streamed: no whole-document copy in memory
             f.write(piece)
 
 
-register(Format(name="json", extensions=(".json",), read=read_json, write=write_json,
-                loads=loads_json, dumps=dumps_json, stdio_extension=".json"))
+#: The declaration (registered by keybake.formats); JSON takes no reader or writer options.
+FORMAT = Format(name="json", extensions=(".json",), read=read_json, write=write_json,
+                loads=loads_json, dumps=dumps_json, stdio_extension=".json")

@@ -1,0 +1,40 @@
+"""``keybake inspect``: read -> :func:`keybake.report.inspect_animation` -> print."""
+from __future__ import annotations
+
+import json
+
+import click
+
+from keybake.report import inspect_animation
+
+from .options import FormatCommand, common_options, input_options, json_option
+from .session import session
+
+
+def _print_report(report: dict) -> None:
+    click.echo(f"timeCodesPerSecond {report['timeCodesPerSecond']:g}  framesPerSecond {report['framesPerSecond']:g}  "
+               f"keys {report['keyRange'][0]:g}..{report['keyRange'][1]:g}  tracks {report['trackCount']}")
+    for t in report["tracks"]:
+        name = t["name"] + (f"[{t['joint']}]" if t["joint"] else "")
+        click.echo(f"{name}: {t['keys']} keys {t['start']:g}..{t['end']:g}  {t['source']}  "
+                   f"max step {t['maxAngularStepDeg']:.3f} deg")
+        for w in t["warnings"]:
+            click.echo(f"  warning: {w}")
+    for w in report["warnings"]:
+        click.echo(f"warning: {w}")
+
+
+@click.command("inspect", cls=FormatCommand, roles=("input",))
+@click.argument("input_path", metavar="INPUT")
+@json_option
+@input_options
+@common_options
+def command(input_path, as_json, input_format, select, **kw):
+    """List tracks, key counts, time ranges, sources and warnings."""
+    with session(**kw) as s:
+        anim = s.load(input_path, input_format=input_format, select=select)
+        report = inspect_animation(anim, load_warnings=s.warnings)
+        if as_json:
+            click.echo(json.dumps(report, indent=2))
+        else:
+            _print_report(report)

@@ -1,0 +1,62 @@
+"""``keybake resample``: read -> :func:`keybake.resample` -> write, one input or a batch."""
+from __future__ import annotations
+
+import os
+
+import click
+
+import keybake
+from keybake.formats import batch_target, check_destination
+
+from .options import FormatCommand, common_options, input_options, output_options, sampling_options
+from .session import session
+
+SAMPLING = tuple(keybake.RESAMPLE_DEFAULTS)
+
+
+def targets(inputs, output, out_dir, input_format=None, output_format=None):
+    """(input, output) pairs: one with ``-o``, one per input with ``--out-dir`` (:func:`batch_target`)."""
+    if out_dir:
+        if output:
+            raise click.UsageError("-o and --out-dir are exclusive")
+        if not os.path.isdir(out_dir):
+            raise click.UsageError(f"--out-dir {out_dir!r}: expected an existing folder")
+        pairs = [(i, batch_target(i, out_dir, input_format=input_format, output_format=output_format)) for i in inputs]
+        seen = {}
+        for src, dst in pairs:
+            if dst in seen:
+                raise click.UsageError(f"{seen[dst]} and {src} would both be written to {dst}; expected distinct names")
+            seen[dst] = src
+        return pairs
+    if len(inputs) != 1:
+        raise click.UsageError(f"expected one INPUT with -o, got {len(inputs)} (use --out-dir for a batch)")
+    if not output:
+        raise click.UsageError("missing -o/--output (use '-' for stdout)")
+    return [(inputs[0], output)]
+
+
+@click.command("resample", cls=FormatCommand, roles=("input", "output"))
+@click.argument("inputs", nargs=-1, required=True, metavar="INPUT...")
+@output_options
+@click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
+@sampling_options
+@input_options
+@common_options
+def command(inputs, output, out_dir, input_format, output_format, select, **kw):
+    """Bake INPUT at new sample times with rotation-correct interpolation.
+
+    \b
+    Examples:
+      keybake resample shot.json -o baked.json --fps 60 --method screw
+      keybake resample shot.usda -o baked.usda --fps 60
+      cat shot.json | keybake resample - -o - --step 0.5 | jq '.tracks[0].times'
+    """
+    with session(**kw) as s:
+        sampling = {k: kw[k] for k in SAMPLING}
+        pairs = targets(inputs, output, out_dir, input_format, output_format)
+        for _, dst in pairs:
+            check_destination(dst)  # fail before a long bake, not after it
+        for src, dst in pairs:
+            anim = s.load(src, input_format=input_format, select=select)
+            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)
+            s.progress(f"keybake: baked {src} -> {dst}")
