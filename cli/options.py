@@ -12,7 +12,7 @@ from __future__ import annotations
 import click
 
 from keybake.compare import DIFF_DEFAULTS
-from keybake.formats import FORMATS
+from keybake.formats import FORMATS, STDIO_FORMAT
 from keybake.interpolate import METHODS
 from keybake.resample import RESAMPLE_DEFAULTS
 from keybake.sampling import EXTRAPOLATIONS
@@ -142,7 +142,7 @@ common_options = _compose(
 
 input_options = _compose(
     click.option("--input-format", type=RegistryChoice(lambda: FORMATS),
-                 help="Input format (default: by extension; stdin: json)."),
+                 help=f"Input format (default: by extension; stdin: {STDIO_FORMAT})."),
     click.option("--select", "select", multiple=True, metavar="GLOB",
                  help="Only tracks whose prim path matches GLOB (repeatable)."),
 )
@@ -150,7 +150,7 @@ input_options = _compose(
 output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
     click.option("--output-format", type=RegistryChoice(lambda: FORMATS),
-                 help="Output format (default: by extension; stdout: json)."),
+                 help=f"Output format (default: by extension; stdout: {STDIO_FORMAT})."),
 )
 
 _R = RESAMPLE_DEFAULTS

@@ -172,3 +172,16 @@ def test_batch_target_keeps_an_extension_the_output_format_writes(path, output_f
 def test_batch_target_asks_a_format_registered_at_run_time(toy):
     assert batch_target("a.json", "out", output_format="toy") == os.path.join("out", "a.toy")
     assert batch_target("-", "out", input_format="toy") == os.path.join("out", "stdin.toy")
+
+
+def test_an_option_name_means_one_thing_across_formats(toy):
+    from keybake.formats import FORMATS as registry
+
+    clash = Format(name="clash", extensions=(".clash",), read=_toy_read, write=_toy_write,
+                   writer_options=(Option("toy_units", default="1"),))
+    with pytest.raises(ValueError, match="'toy_units' is an input option of toy"):
+        register(clash)
+    with pytest.raises(ValueError, match="reserved"):
+        register(Format(name="bad", extensions=(".bad",), read=_toy_read, write=_toy_write,
+                        reader_options=(Option("select"),)))
+    assert "clash" not in registry and "bad" not in registry
