@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import click
 
-from keybake.formats import check_destination
-
 from .options import FormatCommand, common_options, input_options, output_options
 from .session import session
 
@@ -19,6 +17,6 @@ def command(input_path, output, input_format, output_format, select, **kw):
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        check_destination(output)
+        s.check_output(output, output_format=output_format)
         anim = s.load(input_path, input_format=input_format, select=select)
         s.save(anim, output, output_format=output_format)

@@ -6,7 +6,7 @@ import os
 import click
 
 import keybake
-from keybake.formats import batch_target, check_destination
+from keybake.formats import batch_target
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .session import session
@@ -55,7 +55,7 @@ def command(inputs, output, out_dir, input_format, output_format, select, **kw):
         sampling = {k: kw[k] for k in SAMPLING}
         pairs = targets(inputs, output, out_dir, input_format, output_format)
         for _, dst in pairs:
-            check_destination(dst)  # fail before a long bake, not after it
+            s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
             s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)

@@ -18,6 +18,7 @@ import click
 
 import keybake
 from keybake.errors import KeybakeError, KeybakeWarning
+from keybake.formats import check_output
 
 from .flags import flag_for
 
@@ -55,6 +56,10 @@ class Session:
 
     def load(self, path, *, input_format=None, select=()):
         return keybake.load(path, format=input_format, select=list(select) or None, **self.given("input"))
+
+    def check_output(self, path, *, output_format=None) -> None:
+        """Refuse now what :meth:`save` would refuse after the bake (folder, format, options)."""
+        check_output(path, output_format, **self.given("output"))
 
     def save(self, animation, path, *, output_format=None):
         keybake.save(animation, path, format=output_format, **self.given("output"))

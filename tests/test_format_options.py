@@ -137,3 +137,8 @@ def test_json_matrix_errors_keep_the_models_key_and_add_the_pointer():
     doc["tracks"][0]["matrix"] = [eye, singular, eye]
     e = _error(doc)
     assert (e.pointer, e.key) == ("/tracks/0/matrix/1", 1)
+
+
+def test_the_wrong_format_option_is_refused_before_the_input_is_read(tmp_path):
+    r = run_cli(["resample", "missing.json", "-o", "out.json", "--usd-ops", "matrix"], cwd=str(tmp_path))
+    assert_one_error(r, "keybake: error: --usd-ops: only for USD output, got JSON output out.json")

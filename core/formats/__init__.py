@@ -26,7 +26,7 @@ from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
-           "FORMATS", "batch_target", "select_tracks", "resolve_options"]
+           "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output"]
 
 
 #: The registry: format name -> :class:`Format`, in registration order (live:
@@ -144,6 +144,19 @@ def resolve_options(fmt: Format, options: dict, role: str, label: str) -> dict:
             raise KeybakeError(f"expected one of {', '.join(map(str, option.choices))}, got {value!r}", param=name)
     defaults = {o.name: o.default for o in declared.values() if o.default is not None}
     return {**defaults, **options}
+
+
+def check_output(path: str, format: str | None = None, **options) -> None:
+    """Refuse early what :func:`save` would refuse after a long bake.
+
+    An output folder that cannot be written (:func:`check_destination`), an
+    extension no format writes, an option the output format does not take
+    or a value outside its choices: the same :class:`KeybakeError` as
+    :func:`save` raises, before any work is done.
+    """
+    check_destination(path)
+    fmt = format_for(None if str(path) == "-" else path, format, role="output")
+    resolve_options(fmt, options, "output", str(path))
 
 
 def _label(path_or_file) -> str:
