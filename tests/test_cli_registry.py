@@ -185,3 +185,11 @@ def test_an_option_name_means_one_thing_across_formats(toy):
         register(Format(name="bad", extensions=(".bad",), read=_toy_read, write=_toy_write,
                         reader_options=(Option("select"),)))
     assert "clash" not in registry and "bad" not in registry
+
+
+def test_its_reader_option_for_another_format_is_refused(toy, arm):
+    from errorcases import assert_one_error
+
+    r = run_cli(["inspect", arm, "--toy-units", "100"])
+    line = assert_one_error(r, "keybake: error: --toy-units: only for TOY input, got JSON input ")
+    assert line.endswith("arm.json")
