@@ -206,7 +206,7 @@ def load(path_or_file, format: str | None = None, *, select=None, **options) -> 
         it does not declare is a :class:`KeybakeError` naming it.
     """
     label = _label(path_or_file)
-    fmt = format_for(None if label == "-" or not isinstance(path_or_file, (str, os.PathLike)) else label, format)
+    fmt = format_for(None if label == "-" else label, format)  # a file object: by its name, if any
     options = resolve_options(fmt, options, "input", label)
     if select and fmt.reads_selection:
         options["select"] = list(select)
