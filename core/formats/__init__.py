@@ -51,7 +51,6 @@ def register(fmt: Format) -> Format:
         format and a writer option of another (the command line has one flag
         per name, so a name means one thing).
     """
-    fmt = _interim_usd_options(fmt)
     others = [f for f in FORMATS.values() if f.name != fmt.name]
     for role, other_role in (("input", "output"), ("output", "input")):
         for option in fmt.options(role):
@@ -281,42 +280,9 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
         raise oserror(e, label) from None
 
 
-# INTERIM until core/formats/usd/ lands (helper "usd" replaces this block with
-# its one registration line): USD declared here, importing pxr only when used.
-USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
-_USD_WRITER_OPTIONS = (
-    Option("usd_layout", default="overlay", choices=("overlay", "flatten", "delta"),
-           help="USD output: an overlay sublayering the input, one flattened stage, or only the overs."),
-    Option("usd_ops", default="trs", choices=("trs", "matrix", "euler"),
-           help="USD ops to author: translate/orient/scale, one transform matrix, or translate/rotate<order>/scale."),
-    Option("precision", default="double", choices=("double", "float"), help="Precision of authored USD values."),
-)
-
-
-def _usd_call(name: str):
-    def call(*args, **kwargs):
-        from . import usd_format
-
-        return getattr(usd_format, name)(*args, **kwargs)
-
-    return call
-
-
-def _interim_usd_options(fmt: Format) -> Format:
-    # usd_format.py registers itself again, without options, when imported.
-    if fmt.name == "usd" and not fmt.writer_options:
-        import dataclasses
-
-        fmt = dataclasses.replace(fmt, writer_options=_USD_WRITER_OPTIONS, write_extensions=USD_EXTENSIONS[:3])
-    return fmt
-
-
-
-
 # -- the built-in formats: one registration line each ------------------------------
 
-from . import json_format  # noqa: E402
+from . import json_format, usd  # noqa: E402
 
 register(json_format.FORMAT)
-register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"), write=_usd_call("write_usd"),
-                stdio_extension=".usda"))  # INTERIM (see above)
+register(usd.FORMAT)
