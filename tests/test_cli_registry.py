@@ -193,3 +193,28 @@ def test_its_reader_option_for_another_format_is_refused(toy, arm):
     r = run_cli(["inspect", arm, "--toy-units", "100"])
     line = assert_one_error(r, "keybake: error: --toy-units: only for TOY input, got JSON input ")
     assert line.endswith("arm.json")
+
+
+# -- one style of usage errors (issue 10): ``COMMAND: WHAT (see keybake COMMAND --help)`` ------
+
+@pytest.mark.parametrize("args, line", [
+    (["resample"], "keybake: error: resample: Missing argument 'INPUT...'. (see keybake resample --help)"),
+    (["convert", "a.json", "--fsp", "1"], "keybake: error: convert: No such option '--fsp'. (see keybake convert --help)"),
+    (["resample", "a.json", "b.json", "-o", "x.json"],
+     "keybake: error: resample: expected one INPUT with -o, got 2 (use --out-dir for a batch) (see keybake resample --help)"),
+    (["diff", "a.json", "b.json", "--rot-tol", "x"],
+     "keybake: error: --rot-tol: expected a number, got 'x' (see keybake diff --help)"),
+    (["frobnicate"], "keybake: error: No such command 'frobnicate'. (see keybake --help)"),
+], ids=["missing-argument", "no-such-option", "own-usage-error", "bad-value", "no-such-command"])
+def test_usage_errors_name_the_command_once(args, line):
+    assert run_cli(args).stderr == line + "\n"
+
+
+def test_help_shows_the_librarys_defaults():
+    from keybake.compare import DIFF_DEFAULTS
+
+    resample_help = " ".join(run_cli(["resample", "--help"]).stdout.decode().split())
+    assert f"[default: {keybake.RESAMPLE_DEFAULTS['max_samples']}]" in resample_help
+    assert f"[default: {keybake.RESAMPLE_DEFAULTS['extrapolate']}]" in resample_help
+    diff_help = " ".join(run_cli(["diff", "--help"]).stdout.decode().split())
+    assert f"Degrees. [default: {DIFF_DEFAULTS['rot_tol']}]" in diff_help
