@@ -105,8 +105,12 @@ class FormatCommand(click.Command):
         self.roles = tuple(roles)
 
     def format_option_params(self, ctx, role: str) -> list:
-        own = {p.name for p in self.params}
-        return [p for p in format_params(role) if p.name not in own] if role in self.roles else []
+        """The flags of ``role``'s format options (a command's own option of the same name or flag wins)."""
+        if role not in self.roles:
+            return []
+        names = {p.name for p in self.params}
+        flags = {o for p in self.params for o in p.opts}
+        return [p for p in format_params(role) if p.name not in names and not flags.intersection(p.opts)]
 
     def get_params(self, ctx):
         params = super().get_params(ctx)
