@@ -184,7 +184,7 @@ sampling_options = _compose(
 _D = DIFF_DEFAULTS
 
 diff_options = _compose(
-    method_option(_D["method"], "How B is evaluated at A's sample times."),
+    method_option(_D["method"], "How A and B are evaluated between their keys."),
     click.option("--rot-tol", type=float, default=_D["rot_tol"], show_default=True, help="Degrees."),
     click.option("--pos-tol", type=float, default=_D["pos_tol"], show_default=True, help="Scene units."),
     click.option("--scale-tol", type=float, default=_D["scale_tol"], show_default=True, help="Absolute."),
