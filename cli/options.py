@@ -13,12 +13,12 @@ import click
 
 from keybake.compare import DIFF_DEFAULTS
 from keybake.formats import FORMATS, STDIO_FORMAT
-from keybake.interpolate import METHODS
+from keybake.methods import METHODS
 from keybake.resample import RESAMPLE_DEFAULTS
 from keybake.sampling import EXTRAPOLATIONS
 
 __all__ = ["RegistryChoice", "FormatCommand", "format_params", "common_options", "input_options",
-           "output_options", "sampling_options", "diff_options"]
+           "output_options", "sampling_options", "diff_options", "method_option", "MethodType"]
 
 
 def _compose(*decorators):
@@ -138,6 +138,39 @@ class FormatCommand(click.Command):
 
 # -- options shared by commands -----------------------------------------------------
 
+class MethodType(click.ParamType):
+    """A method name, checked against the live ``keybake.methods.METHODS`` when parsed (run-time registrations count)."""
+
+    name = "method"
+
+    def convert(self, value, param, ctx):
+        if value not in METHODS:
+            self.fail(f"expected one of {', '.join(METHODS)}, got {value!r}", param, ctx)
+        return value
+
+    def get_metavar(self, param, ctx=None):
+        return "[" + "|".join(METHODS) + "]"
+
+
+class _MethodOption(click.Option):
+    """An option whose help lists the methods registered when the help is shown."""
+
+    def get_help_record(self, ctx):
+        listing = "; ".join(f"{m.name}: {m.summary}" for m in METHODS.values())
+        self.help = f"{self.lead} ({listing})."
+        return super().get_help_record(ctx)
+
+
+def method_option(lead: str, default: str):
+    """The shared ``--method`` option; ``lead`` starts its help, ``default`` is the library's."""
+    def apply(f):
+        f = click.option("--method", cls=_MethodOption, type=MethodType(), default=default, show_default=True)(f)
+        next(p for p in f.__click_params__ if p.name == "method").lead = lead
+        return f
+
+    return apply
+
+
 common_options = _compose(
     click.option("-q", "--quiet", is_flag=True, help="Print no warnings or progress."),
     click.option("--debug", is_flag=True, help="Show tracebacks on errors."),
@@ -161,11 +194,6 @@ _R = RESAMPLE_DEFAULTS
 
 
 
-def method_option(default: str, help: str):
-    """``--method``, one declaration for every command that evaluates tracks."""
-    return click.option("--method", type=RegistryChoice(lambda: METHODS), default=default, show_default=True, help=help)
-
-
 sampling_options = _compose(
     click.option("--fps", type=float, default=_R["fps"], help="Samples per second (default: the source's framesPerSecond)."),
     click.option("--step", type=float, default=_R["step"], help="Time codes between samples (instead of --fps)."),
@@ -173,7 +201,7 @@ sampling_options = _compose(
                  help="Explicit comma-separated sample times."),
     click.option("--start", type=float, default=_R["start"], help="First sample time (default: source start, else first key)."),
     click.option("--end", type=float, default=_R["end"], help="Last sample time (default: source end, else last key)."),
-    method_option(_R["method"], "Interpolation."),
+    method_option("Interpolation", _R["method"]),
     click.option("--keep-keys", is_flag=True, default=_R["keep_keys"], help="Also sample at every original key time in range."),
     click.option("--extrapolate", type=click.Choice(list(EXTRAPOLATIONS)), default=_R["extrapolate"], show_default=True,
                  help="Outside a track's keys."),
@@ -184,7 +212,7 @@ sampling_options = _compose(
 _D = DIFF_DEFAULTS
 
 diff_options = _compose(
-    method_option(_D["method"], "How A and B are evaluated between their keys."),
+    method_option("How A and B are evaluated between their keys", _D["method"]),
     click.option("--rot-tol", type=float, default=_D["rot_tol"], show_default=True, help="Degrees."),
     click.option("--pos-tol", type=float, default=_D["pos_tol"], show_default=True, help="Scene units."),
     click.option("--scale-tol", type=float, default=_D["scale_tol"], show_default=True, help="Absolute."),
