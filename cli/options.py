@@ -132,7 +132,7 @@ class FormatCommand(click.Command):
             with formatter.section("Options"):
                 formatter.write_dl(general)
         for title, records in sections.items():
-            with formatter.section(title[0].upper() + title[1:]):
+            with formatter.section(title):  # the format's own spelling ("glTF")
                 formatter.write_dl(records)
 
 

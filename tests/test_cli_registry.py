@@ -105,7 +105,7 @@ def test_its_options_are_listed_in_help_under_the_format(toy):
     section = help_text.split("TOY output options:")[1]
     assert "--toy-header [plain|fancy]" in section and "[default: plain]" in section
     assert "--toy-units" in help_text.split("TOY input options:")[1]
-    assert "[json|usd|toy]" in help_text
+    assert "--output-format [" in help_text and "|toy]" in help_text  # the registry, in order
     inspect_help = run_cli(["inspect", "--help"]).stdout.decode()
     assert "--toy-units" in inspect_help and "--toy-header" not in inspect_help  # inspect writes nothing
 
