@@ -57,7 +57,6 @@ def _float_list(ctx, param, value):
 
 # -- format options: built from the registry ------------------------------------------
 
-_ROLE_WORD = {"input": "reader", "output": "writer"}
 _CACHE: dict = {}
 
 
