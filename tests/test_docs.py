@@ -282,8 +282,6 @@ def test_schema_command_prints_the_shipped_schema():
 
     from keybake.cli.main import cli
 
-    if "schema" not in getattr(cli, "commands", {}):
-        pytest.skip("`keybake schema` is not on this branch yet (docs/json-format.md documents it)")
     result = CliRunner().invoke(cli, ["schema"])
     assert result.exit_code == 0, result.output
     shipped = json.loads(_read(os.path.join(REPO, "core", "schema", "keybake.schema.json")))
