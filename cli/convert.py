@@ -12,11 +12,11 @@ from .session import session
 @output_options
 @input_options
 @common_options
-def command(input_path, output, input_format, output_format, select, **kw):
+def command(input_path, output, input_format, output_format, select, force, **kw):
     """Change format (JSON <-> USD), keeping the keys as they are."""
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        s.check_output(output, output_format=output_format)
+        s.check_output(output, output_format=output_format, inputs=[input_path], force=force)  # before reading
         anim = s.load(input_path, input_format=input_format, select=select)
-        s.save(anim, output, output_format=output_format)
+        s.save(anim, output, output_format=output_format, force=force)

@@ -187,6 +187,8 @@ output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
     click.option("--output-format", type=RegistryChoice(lambda: FORMATS),
                  help=f"Output format (default: by extension; stdout: {STDIO_FORMAT})."),
+    click.option("--force", is_flag=True, default=False,
+                 help="Allow the output to replace an input (refused by default; never for a USD overlay)."),
 )
 
 _R = RESAMPLE_DEFAULTS

@@ -42,7 +42,7 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @sampling_options
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, force, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -55,8 +55,9 @@ def command(inputs, output, out_dir, input_format, output_format, select, **kw):
         sampling = {k: kw[k] for k in SAMPLING}
         pairs = targets(inputs, output, out_dir, input_format, output_format)
         for _, dst in pairs:
-            s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
+            # fail before a long bake, not after it; no output may be any input (unless --force)
+            s.check_output(dst, output_format=output_format, inputs=inputs, force=force)
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)
+            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format, force=force)
             s.progress(f"keybake: baked {src} -> {dst}")

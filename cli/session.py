@@ -25,6 +25,7 @@ from .flags import flag_for
 EXIT_DIFFERENT = 1
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report Ctrl-C
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as shells report a reader that went away
 
 
@@ -57,12 +58,12 @@ class Session:
     def load(self, path, *, input_format=None, select=()):
         return keybake.load(path, format=input_format, select=list(select) or None, **self.given("input"))
 
-    def check_output(self, path, *, output_format=None) -> None:
-        """Refuse now what :meth:`save` would refuse after the bake (folder, format, options)."""
-        check_output(path, output_format, **self.given("output"))
+    def check_output(self, path, *, output_format=None, inputs=(), force=False) -> None:
+        """Refuse now what :meth:`save` would refuse after the bake (an input as output, folder, format, options)."""
+        check_output(path, output_format, inputs=inputs, force=force, **self.given("output"))
 
-    def save(self, animation, path, *, output_format=None):
-        keybake.save(animation, path, format=output_format, **self.given("output"))
+    def save(self, animation, path, *, output_format=None, force=False):
+        keybake.save(animation, path, format=output_format, force=force, **self.given("output"))
 
     def progress(self, message: str) -> None:
         if not self.quiet and sys.stderr.isatty():
@@ -85,8 +86,12 @@ def _on_warning(session: Session):
     return show
 
 
-def _terminate(signum, frame):  # let atomic writers clean up on SIGTERM
-    raise SystemExit(128 + signum)
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C (atomic writers clean up), then one line."""
+
+
+def _terminate(signum, frame):  # reads go in chunks, so this runs promptly even mid-read
+    raise Terminated(signum)
 
 
 @contextlib.contextmanager
@@ -120,6 +125,8 @@ def session(quiet=False, debug=False, strict=False, **_):
         if debug:
             raise
         fail("interrupted", EXIT_INTERRUPTED)
+    except Terminated:
+        fail("terminated (SIGTERM)", EXIT_TERMINATED)
     except BrokenPipeError:
         silence_stdout()
         sys.exit(EXIT_BROKEN_PIPE)

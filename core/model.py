@@ -261,10 +261,11 @@ class Animation:
         tracks = tuple(self.tracks)
         object.__setattr__(self, "tracks", tracks)
         object.__setattr__(self, "metadata", dict(self.metadata))
-        for attr in ("time_codes_per_second", "frames_per_second"):
+        # WHERE is the field's name in the files (USD layer metadata, keybake JSON)
+        for attr, field in (("time_codes_per_second", "timeCodesPerSecond"), ("frames_per_second", "framesPerSecond")):
             value = getattr(self, attr)
             if not (np.isfinite(value) and value > 0):
-                raise KeybakeError(f"{attr}: expected a positive number, got {value!r}")
+                raise KeybakeError(f"expected a positive number, got {value:g}", where=field)
         seen = set()
         for t in tracks:
             if t.label in seen:

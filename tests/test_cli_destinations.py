@@ -33,12 +33,17 @@ def test_overlay_onto_its_own_input_is_refused_and_the_input_kept(tmp_path):
     assert src.read_bytes() == before
 
 
-def test_flatten_may_replace_its_own_input(tmp_path):
+def test_flatten_may_replace_its_own_input_with_force(tmp_path):
+    """Issue 10: refused without --force (the input is kept), done with it."""
     from pxr import Usd
 
     src = tmp_path / "shot.usda"
     shutil.copy(TRS, src)
-    result = run("resample", str(src), "-o", str(src), "--usd-layout", "flatten", "--fps", "12")
+    before = src.read_bytes()
+    refused = run("resample", str(src), "-o", str(src), "--usd-layout", "flatten", "--fps", "12")
+    assert refused.exit_code == 2 and "--force: writing would replace the input" in refused.output
+    assert src.read_bytes() == before
+    result = run("resample", str(src), "-o", str(src), "--usd-layout", "flatten", "--fps", "12", "--force")
     assert result.exit_code == 0, result.output
     stage = Usd.Stage.Open(str(src))
     assert not stage.GetRootLayer().subLayerPaths

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import stat
 import sys
 import tempfile
 
@@ -24,9 +25,11 @@ from ..errors import KeybakeError, warn
 from ..model import Animation
 from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
+from .bounded import MAX_READ_BYTES, check_readable, read_stream
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
-           "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output"]
+           "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output", "check_not_input",
+           "extension", "MAX_READ_BYTES", "USDC_MAGIC"]
 
 
 #: The registry: format name -> :class:`Format`, in registration order (live:
@@ -38,7 +41,10 @@ STDIO_FORMAT = "json"
 
 
 #: Keywords of :func:`load` / :func:`save` themselves, which no format option may take.
-RESERVED_OPTIONS = frozenset({"select", "format", "label", "final_path"})
+RESERVED_OPTIONS = frozenset({"select", "format", "label", "final_path", "force", "inputs"})
+
+#: The first bytes of a binary USD (crate) file.
+USDC_MAGIC = b"PXR-USDC"
 
 
 def register(fmt: Format) -> Format:
@@ -78,7 +84,7 @@ def format_for(path: str | None, format: str | None = None, *, role: str = "inpu
         raise KeybakeError(f"expected one of {', '.join(FORMATS)}, got {format!r}", param=f"{role}_format")
     if path in (None, "-"):
         return FORMATS[STDIO_FORMAT]
-    ext = os.path.splitext(str(path))[1].lower()
+    ext = extension(path)
     for fmt in FORMATS.values():
         if ext in fmt.extensions:
             return fmt
@@ -87,6 +93,15 @@ def format_for(path: str | None, format: str | None = None, *, role: str = "inpu
         f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or --{role}-format)",
         file=str(path),
     )
+
+
+def extension(path) -> str:
+    """The extension of ``path``, lower case; a name that is only an extension (``.json``) has that one."""
+    name = os.path.basename(str(path))
+    ext = os.path.splitext(name)[1]
+    if not ext and name.startswith(".") and len(name) > 1 and "." not in name[1:]:
+        ext = name  # os.path.splitext(".json") sees a hidden file without extension
+    return ext.lower()
 
 
 def batch_target(path: str, out_dir: str, *, input_format: str | None = None,
@@ -104,7 +119,9 @@ def batch_target(path: str, out_dir: str, *, input_format: str | None = None,
     if str(path) == "-":
         base, ext = "stdin", format_for(None, input_format).stdio_extension
     else:
-        base, ext = os.path.splitext(os.path.basename(str(path)))
+        name = os.path.basename(str(path))
+        ext = extension(name)
+        base = name[:len(name) - len(ext)] if ext else name
     source = format_for(None if str(path) == "-" else path, input_format)
     target = format_for(None, output_format, role="output") if output_format else source
     if not target.writes(ext):
@@ -145,17 +162,67 @@ def resolve_options(fmt: Format, options: dict, role: str, label: str) -> dict:
     return {**defaults, **options}
 
 
-def check_output(path: str, format: str | None = None, **options) -> None:
+def _same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (symlinks, ``./``, hard links)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist yet
+        return False
+
+
+def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: str | None = None) -> None:
+    """Refuse an output that is one of ``inputs`` (the same file by any path), unless ``force``.
+
+    Called before anything is read, by single runs and batches alike (and by
+    :func:`save` with the animation's own source).  An overlay over its own
+    input is refused even with ``force``: it would sublayer itself.
+
+    Raises
+    ------
+    KeybakeError
+        ``file`` = the output, ``param="force"`` (or ``"usd_layout"`` for
+        the overlay, which ``force`` cannot allow).
+    """
+    if str(path) == "-":
+        return
+    for src in inputs:
+        if src is None or str(src) == "-" or not _same_file(str(path), str(src)):
+            continue
+        if usd_layout == "overlay":
+            raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another "
+                               "output path (or the flatten layout, forced, to replace the input)",
+                               file=str(path), param="usd_layout")
+        if not force:
+            raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
+                               f"or force to replace it", file=str(path), param="force")
+
+
+def check_output(path: str, format: str | None = None, *, inputs=(), force: bool = False, **options) -> None:
     """Refuse early what :func:`save` would refuse after a long bake.
 
-    An output folder that cannot be written (:func:`check_destination`), an
-    extension no format writes, an option the output format does not take
-    or a value outside its choices: the same :class:`KeybakeError` as
-    :func:`save` raises, before any work is done.
+    An output that is one of ``inputs`` (:func:`check_not_input`, unless
+    ``force``), an output folder that cannot be written
+    (:func:`check_destination`), an extension no format writes, an option
+    the output format does not take or a value outside its choices: the same
+    :class:`KeybakeError` as :func:`save` raises, before any work is done.
     """
     check_destination(path)
     fmt = format_for(None if str(path) == "-" else path, format, role="output")
     resolve_options(fmt, options, "output", str(path))
+    check_not_input(path, inputs, force=force, usd_layout=_layout(path, format, options))
+
+
+def _layout(path, format, options) -> str | None:
+    """The USD layout an output will be written with (the writer's declared default if not given)."""
+    if "usd_layout" in options:
+        return options["usd_layout"]
+    try:
+        fmt = format_for(None if str(path) == "-" else path, format, role="output")
+    except KeybakeError:
+        return None
+    return next((o.default for o in fmt.options("output") if o.name == "usd_layout"), None)
 
 
 def _label(path_or_file) -> str:
@@ -209,34 +276,41 @@ def load(path_or_file, format: str | None = None, *, select=None, **options) -> 
     options = resolve_options(fmt, options, "input", label)
     if select and fmt.reads_selection:
         options["select"] = list(select)
-    return select_tracks(_read(path_or_file, fmt, **options), select, file=label)
+    try:
+        animation = _read(path_or_file, fmt, **options)
+    except KeybakeError as e:  # every refusal of a reader names the file it read
+        raise e.with_context(file=label)
+    return select_tracks(animation, select, file=label)
 
 
 def _read(path_or_file, fmt: Format, **options) -> Animation:
     label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         path = str(path_or_file)
-        if not os.path.exists(path):
-            raise KeybakeError("no such file", file=path)
-        if os.path.isdir(path):
-            raise KeybakeError("is a directory, expected a file", file=path)
-        if not os.access(path, os.R_OK):
-            raise KeybakeError("permission denied: the file is not readable", file=path)
-        return fmt.read(path, **options)
-    stream = _stdio("stdin") if str(path_or_file) == "-" else path_or_file
-    data = stream.read()
-    if isinstance(data, str):
-        data = data.encode()
+        st = check_readable(path)  # no devices, nothing beyond MAX_READ_BYTES
+        if stat.S_ISREG(st.st_mode):
+            return fmt.read(path, **options)
+        try:
+            with open(path, "rb") as f:  # a FIFO: read it once, with the cap, like stdin
+                data = read_stream(f, label)
+        except OSError as e:
+            raise KeybakeError(f"cannot read: {e.strerror}", file=label) from None
+    else:
+        stream = _stdio("stdin") if str(path_or_file) == "-" else path_or_file
+        data = read_stream(stream, label)
     if fmt.loads is not None:
         return fmt.loads(data, label, **options)
+    # a reader of paths: the stream goes to a temporary file whose extension
+    # says what the bytes are (USD picks text or crate by extension)
+    ext = ".usdc" if data.startswith(USDC_MAGIC) and ".usdc" in fmt.extensions else fmt.stdio_extension
     with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
-        path = os.path.join(tmp, "stdin" + fmt.stdio_extension)
+        path = os.path.join(tmp, "stdin" + ext)
         with open(path, "wb") as f:
             f.write(data)
         return fmt.read(path, label=label, **options)
 
 
-def save(animation: Animation, path_or_file, format: str | None = None, **options) -> None:
+def save(animation: Animation, path_or_file, format: str | None = None, *, force: bool = False, **options) -> None:
     """Write an animation atomically.
 
     Parameters
@@ -247,6 +321,10 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
     format : str, optional
         A registered format's name; default: by extension (stdout:
         :data:`STDIO_FORMAT`).
+    force : bool
+        Allow writing over the file the animation was read from
+        (``animation.source_path``); refused by default
+        (:func:`check_not_input`).
     **options
         Writer options the format declares (``Format.writer_options``, e.g.
         USD's ``usd_layout``, ``usd_ops``, ``precision``); one it does not
@@ -257,6 +335,7 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
         final = str(path_or_file)
         fmt = format_for(final, format, role="output")
         options = resolve_options(fmt, options, "output", label)
+        check_not_input(final, [animation.source_path], force=force, usd_layout=options.get("usd_layout"))
         with atomic_output(final) as tmp:
             fmt.write(animation, tmp, final_path=final, **options)
         return

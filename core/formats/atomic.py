@@ -14,7 +14,25 @@ import tempfile
 
 from ..errors import KeybakeError
 
-__all__ = ["atomic_output", "check_destination", "oserror", "write_all"]
+__all__ = ["atomic_output", "check_destination", "oserror", "write_all", "temp_prefix", "NAME_MAX"]
+
+#: Longest file name (bytes) the temporary name may take: the usual NAME_MAX.
+NAME_MAX = 255
+#: What the temporary name adds to the base name: ``.`` + ``.`` + 8 random
+#: characters (mkstemp) + ``.keybake-tmp`` + the extension.
+_TEMP_OVERHEAD = 2 + 8 + len(".keybake-tmp")
+
+
+def temp_prefix(base: str, ext: str) -> str:
+    """``.BASE.`` for the temporary name, BASE cut (at a character) so the whole name fits NAME_MAX.
+
+    A legal 250-byte output name must not fail because its temporary
+    sibling is longer than the file system allows.
+    """
+    room = NAME_MAX - _TEMP_OVERHEAD - len(os.fsencode(ext))
+    while base and len(os.fsencode(base)) > room:
+        base = base[:-1]  # by character: never half a UTF-8 sequence
+    return f".{base}."
 
 
 def oserror(e: OSError, path: str, doing: str = "cannot write") -> KeybakeError:
@@ -95,7 +113,7 @@ def atomic_output(final_path: str):
     folder = os.path.dirname(final_path)
     base, ext = os.path.splitext(os.path.basename(final_path))
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(base, ext), suffix=f".keybake-tmp{ext}", dir=folder)
         os.close(fd)
     except OSError as e:
         raise oserror(e, label, "cannot create a file in the output folder") from None

@@ -29,6 +29,7 @@ from ..matrix import trs_from_matrix
 from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle, quat_make_continuous
 from .base import Format
+from .bounded import read_path
 
 __all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema", "schema_text", "FORMAT"]
 
@@ -106,6 +107,47 @@ def _skeleton(doc):
         if isinstance(t, dict) and isinstance(full.get("euler"), dict) and isinstance(full["euler"].get("degrees"), list):
             t["euler"] = dict(full["euler"], degrees=full["euler"]["degrees"][:2])
     return cut
+
+
+#: Every number (and every digit in a string): replaced by 0 in a track's shape.
+_DIGITS = re.compile(rb"-?[0-9][0-9.eE+-]*")
+
+
+def _shape(track) -> bytes:
+    """A key that is equal for two tracks only if the schema judges them alike.
+
+    The track schema constrains numbers only to be numbers and strings only
+    to be non-empty (or one of the Euler orders, which hold no digit; nor does
+    any known key), so replacing every run of digits by ``0`` keeps validity.
+    """
+    try:
+        return _DIGITS.sub(b"0", orjson.dumps(track))
+    except TypeError:  # pragma: no cover - parsed JSON always serialises
+        return repr(track).encode()
+
+
+def _structure_error(doc):
+    """The first schema violation of a skeleton document, validating each distinct track shape once.
+
+    jsonschema costs ~5 ms a track; documents have few track shapes, so the
+    top level is validated with no tracks, then one track of each shape.
+    """
+    tracks = doc.get("tracks") if isinstance(doc, dict) else None
+    if not isinstance(tracks, list):
+        return _schema_error(doc)
+    top = _schema_error(dict(doc, tracks=[]))
+    if top is not None and (top.pointer == "/" or top.pointer.split("/")[1] < "tracks"):
+        return top  # the order the whole-document validation reports in
+    valid = set()
+    for i, track in enumerate(tracks):
+        key = _shape(track)
+        if key in valid:
+            continue
+        err = _schema_error(track, ("tracks", i), "#/$defs/track")
+        if err is not None:
+            return err
+        valid.add(key)
+    return top
 
 
 def _numbers(value, parts: tuple, ref: str, tail: tuple) -> np.ndarray:
@@ -242,7 +284,7 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
-        err = _schema_error(_skeleton(doc))
+        err = _structure_error(_skeleton(doc))
         if err:
             raise err
         tracks = [_track(raw, i) for i, raw in enumerate(doc["tracks"])]
@@ -284,9 +326,94 @@ def loads_json(data: bytes, label: str = "-") -> Animation:
         try:
             doc = orjson.loads(data)
         except orjson.JSONDecodeError as e:
-            signed = isinstance(e.doc, str) and 0 < e.pos <= len(e.doc) and e.doc[e.pos - 1] == "-" and e.colno > 1
-            raise KeybakeError(_syntax_message(e), file=label, where=f"{e.lineno}:{e.colno - signed}") from None
+            raise (_not_json(data, label) or _syntax_error(e, label)) from None
+        duplicate = _duplicate_key(data, doc)
+        if duplicate:
+            raise duplicate.with_context(file=label)
         return animation_from_dict(doc, label)
+
+
+def _syntax_error(e, label: str) -> KeybakeError:
+    signed = isinstance(e.doc, str) and 0 < e.pos <= len(e.doc) and e.doc[e.pos - 1] == "-" and e.colno > 1
+    return KeybakeError(_syntax_message(e), file=label, where=f"{e.lineno}:{e.colno - signed}")
+
+
+#: Leading bytes of data that is not UTF-8 JSON, and what it is.
+_NOT_JSON = ((b"\x00\x00\xfe\xff", "expected UTF-8 JSON, got UTF-32"), (b"\xff\xfe\x00\x00", "expected UTF-8 JSON, got UTF-32"),
+             (b"\xfe\xff", "expected UTF-8 JSON, got UTF-16"), (b"\xff\xfe", "expected UTF-8 JSON, got UTF-16"),
+             (b"\xef\xbb\xbf", "expected UTF-8 JSON without a byte order mark, got one"))
+
+
+def _not_json(data: bytes, label: str) -> KeybakeError | None:
+    """A clearer refusal than a syntax error for bytes in another encoding or format, or None."""
+    head = bytes(data[:8])
+    if head.startswith(b"PXR-USDC"):
+        return KeybakeError("expected keybake JSON, got binary USD (.usdc) data", file=label, param="input_format")
+    if head.startswith(b"#usda"):
+        return KeybakeError("expected keybake JSON, got USD text (.usda)", file=label, param="input_format")
+    for bom, what in _NOT_JSON:
+        if head.startswith(bom):
+            return KeybakeError(what, file=label, where="1:1")
+    if len(head) >= 2 and (head[0] == 0) != (head[1] == 0):  # ASCII in 16-bit units, no BOM
+        return KeybakeError("expected UTF-8 JSON, got UTF-16", file=label, where="1:1")
+    return None
+
+
+#: A string followed by a colon: a key (or, rarely, an escaped quote inside a
+#: string followed by a colon, which only sends us down the slow path).
+_KEY_END = re.compile(rb'"[ \t\r\n]*:')
+
+
+def _parsed_keys(doc) -> int:
+    """Keys in the objects where keybake JSON has them (top level, tracks, euler)."""
+    if not isinstance(doc, dict):
+        return 0
+    count = len(doc)
+    tracks = doc.get("tracks")
+    for t in tracks if isinstance(tracks, list) else ():
+        if isinstance(t, dict):
+            count += len(t) + (len(t["euler"]) if isinstance(t.get("euler"), dict) else 0)
+    return count
+
+
+class _Pairs(dict):
+    duplicate = None
+
+
+def _pairs(pairs):
+    obj = _Pairs()
+    for k, v in pairs:
+        if k in obj and obj.duplicate is None:
+            obj.duplicate = k
+        obj[k] = v
+    return obj
+
+
+def _duplicate_key(data: bytes, doc) -> KeybakeError | None:
+    """A key given twice in one object, with its pointer, or None.
+
+    orjson keeps the last of duplicate keys silently.  A count of the key
+    ends in the text against the keys parsed finds that cheaply (one regex
+    pass); only when they differ is the document parsed again, keeping the
+    pairs, to say where.
+    """
+    if len(_KEY_END.findall(data)) == _parsed_keys(doc):
+        return None
+    try:
+        pairs = json.loads(bytes(data).decode("utf-8"), object_pairs_hook=_pairs)
+    except (RecursionError, ValueError):
+        return None
+    stack = [(pairs, ())]
+    while stack:  # depth first, in document order
+        value, path = stack.pop()
+        if isinstance(value, _Pairs):
+            if value.duplicate is not None:
+                return KeybakeError(f"expected each key once in an object, got {value.duplicate!r} more than once",
+                                    pointer=_pointer(path + (value.duplicate,)))
+            stack.extend(reversed([(v, path + (k,)) for k, v in value.items()]))
+        elif isinstance(value, list) and value and isinstance(value[0], (list, dict)):
+            stack.extend(reversed([(v, path + (i,)) for i, v in enumerate(value)]))
+    return None
 
 
 _NON_FINITE = re.compile(r"-?(NaN|nan|Infinity|infinity|inf|Inf)\b")
@@ -313,13 +440,7 @@ def _syntax_message(e) -> str:
 
 
 def read_json(path: str, *, label: str | None = None) -> Animation:
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise KeybakeError(f"cannot read: {e.strerror}", file=label or path) from None
-    anim = loads_json(data, label or path)
-    return anim
+    return loads_json(read_path(path, label or path), label or path)
 
 
 # -- writing ----------------------------------------------------------------
