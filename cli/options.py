@@ -46,6 +46,22 @@ class RegistryChoice(click.Choice):
         pass
 
 
+_UNITS = {"": 1, "K": 1024, "M": 1024 ** 2, "G": 1024 ** 3, "T": 1024 ** 4}
+
+
+def _byte_size(ctx, param, value):
+    """``8G``, ``512M``, ``1000000`` -> bytes (powers of 1024)."""
+    if value is None:
+        return None
+    text = str(value).strip().upper().removesuffix("B").removesuffix("I")
+    unit = text[-1:] if text[-1:] in _UNITS and text[-1:] else ""
+    try:
+        number = float(text[:len(text) - len(unit)])
+    except ValueError:
+        raise click.BadParameter(f"expected a size like 8G or 512M, got {value!r}") from None
+    return number * _UNITS[unit]
+
+
 def _float_list(ctx, param, value):
     if value is None:
         return None
@@ -208,6 +224,9 @@ sampling_options = _compose(
                  help="Outside a track's keys."),
     click.option("--max-samples", type=int, default=_R["max_samples"], show_default=True,
                  help="Refuse when samples x tracks exceeds this."),
+    click.option("--max-memory", callback=_byte_size, default=str(_R["max_memory"]), metavar="BYTES",
+                 help="Refuse when the estimated peak memory (measured bytes per sample of the output format) "
+                      "exceeds this; suffixes K, M, G, T (powers of 1024). Default 8G."),
 )
 
 _D = DIFF_DEFAULTS

@@ -6,7 +6,7 @@ import os
 import click
 
 import keybake
-from keybake.formats import batch_target
+from keybake.formats import batch_target, bytes_per_sample
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .session import session
@@ -59,5 +59,7 @@ def command(inputs, output, out_dir, input_format, output_format, select, force,
             s.check_output(dst, output_format=output_format, inputs=inputs, force=force)
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format, force=force)
+            cost = bytes_per_sample(dst, output_format)  # the memory guard at this output's measured cost
+            s.save(keybake.resample(anim, **sampling, bytes_per_sample=cost), dst, output_format=output_format,
+                   force=force)
             s.progress(f"keybake: baked {src} -> {dst}")

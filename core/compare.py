@@ -278,14 +278,25 @@ def _with_failures(d: TrackDiff, tols: dict) -> TrackDiff:
 
 
 def mesh_hull_points(path: str) -> np.ndarray:
-    """Hull vertices (k, 3) of any mesh trimesh loads (OBJ, PLY, STL, GLB…)."""
+    """Hull vertices (k, 3) of any mesh trimesh loads (OBJ, PLY, STL, GLB…).
+
+    Vertices without faces (a point cloud, a 2-vertex OBJ) are measured as
+    they are.  A missing, unreadable or device path is refused in keybake's
+    own words before trimesh sees it.
+    """
     import trimesh
 
+    from .formats.bounded import check_readable
+
+    check_readable(path)
     try:
         mesh = trimesh.load(path, force="mesh")
+        vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))))
+        if vertices.size == 0:  # force="mesh" keeps only vertices that faces use
+            vertices = np.asarray(getattr(trimesh.load(path), "vertices", np.zeros((0, 3))))
     except Exception as e:  # trimesh raises many types for bad files
         raise KeybakeError(f"cannot load mesh: {e}", file=path) from None
-    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))))
+    vertices = vertices.reshape(-1, 3) if vertices.size else np.zeros((0, 3))
     if vertices.size == 0:
         raise KeybakeError("expected a mesh with vertices, got none", file=path)
     return hull_points(vertices)

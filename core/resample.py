@@ -3,17 +3,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import KeybakeError
+from .errors import KeybakeError, warn
 from .methods import Method, build_keys, build_query, get_method
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
-from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
+from .sampling import BYTES_PER_SAMPLE, MAX_MEMORY, MAX_SAMPLES, extrapolate_times, sample_times
 
 __all__ = ["resample", "evaluate", "RESAMPLE_DEFAULTS", "CHUNK_SAMPLES"]
 
 RESAMPLE_DEFAULTS = dict(
     fps=None, step=None, times=None, start=None, end=None, method="slerp",
-    keep_keys=False, extrapolate="hold", max_samples=MAX_SAMPLES,
+    keep_keys=False, extrapolate="hold", max_samples=MAX_SAMPLES, max_memory=MAX_MEMORY,
 )
 
 #: Samples evaluated per block, bounding the temporaries of the maths.
@@ -152,9 +152,19 @@ def _check_finite(tracks, times, method: Method, *arrays) -> None:
                 track=track.label, time=float(t), param="method")
 
 
+def _warn_dropped_times(times, start: float, end: float) -> None:
+    """Nothing dropped silently: name the explicit times outside [start, end] (a warning; --strict: fatal)."""
+    given = np.asarray(times, dtype=np.float64).reshape(-1)
+    dropped = given[(given < start) | (given > end)]
+    if dropped.size:
+        shown = ", ".join(f"{t:g}" for t in dropped[:10]) + (f" and {dropped.size - 10} more" if dropped.size > 10 else "")
+        warn(f"{dropped.size} sample time(s) outside [{start:g}, {end:g}] dropped: {shown}", param="times")
+
+
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
              method="slerp", keep_keys: bool = False, extrapolate: str = "hold",
-             max_samples: int = MAX_SAMPLES) -> Animation:
+             max_samples: int = MAX_SAMPLES, max_memory: float | None = MAX_MEMORY,
+             bytes_per_sample: float = BYTES_PER_SAMPLE) -> Animation:
     """Bake ``animation`` at new sample times.
 
     Parameters
@@ -176,6 +186,13 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     extrapolate : {"hold", "loop", "pingpong"}
     max_samples : int
         Refuse when samples × tracks exceeds this, before allocating.
+    max_memory : float, optional
+        Refuse (before allocating) when samples × tracks × ``bytes_per_sample``
+        exceeds this many bytes; None: no memory guard.
+    bytes_per_sample : float
+        Peak bytes per sample of the whole job; the default counts only the
+        output arrays.  A caller that writes a format passes that format's
+        measured cost (:func:`keybake.formats.bytes_per_sample`).
 
     Returns
     -------
@@ -190,9 +207,12 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     delta = None if times is not None else _step(animation, fps, step)
     key_times = np.concatenate([t.times for t in animation.tracks]) if keep_keys and animation.tracks else None
     samples = sample_times(start=start, end=end, step=delta, times=times, key_times=key_times,
-                           tracks=len(animation.tracks), max_samples=max_samples)
+                           tracks=len(animation.tracks), max_samples=max_samples, max_memory=max_memory,
+                           bytes_per_sample=bytes_per_sample)
     if samples.size == 0:
         raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", param="times")
+    if times is not None:
+        _warn_dropped_times(times, start, end)
     tracks = animation.tracks
     try:
         t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)

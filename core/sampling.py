@@ -7,13 +7,17 @@ import numpy as np
 
 from .errors import KeybakeError
 
-__all__ = ["sample_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "BYTES_PER_SAMPLE"]
+__all__ = ["sample_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "MAX_MEMORY", "BYTES_PER_SAMPLE"]
 
 EXTRAPOLATIONS = ("hold", "loop", "pingpong")
 #: Default ceiling on samples × tracks (``--max-samples``).
 MAX_SAMPLES = 50_000_000
-#: Output bytes per sample of one track: translation, rotation, scale, time.
+#: Output bytes per sample of one track: translation, rotation, scale, time
+#: (measured: 87 B peak per sample for resample alone, bench/memory_per_sample.py).
+#: Writing a format costs more: see ``keybake.formats.BYTES_PER_SAMPLE``.
 BYTES_PER_SAMPLE = 8 * (3 + 4 + 3 + 1)
+#: Default ceiling on the estimated peak memory of a bake (``--max-memory``): 8 GiB.
+MAX_MEMORY = 8 * 1024 ** 3
 
 
 def _positive(name: str, value) -> float:
@@ -31,7 +35,8 @@ def _finite(name: str, value) -> float:
 
 
 def sample_times(*, start: float, end: float, step: float | None = None, times=None,
-                 key_times=None, tracks: int = 1, max_samples: int = MAX_SAMPLES) -> np.ndarray:
+                 key_times=None, tracks: int = 1, max_samples: int = MAX_SAMPLES,
+                 max_memory: float | None = None, bytes_per_sample: float = BYTES_PER_SAMPLE) -> np.ndarray:
     """The sample times of a resample, in time codes.
 
     Parameters
@@ -50,6 +55,9 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         Number of tracks, for the ``max_samples`` guard.
     max_samples : int
         Refuse (before allocating) when samples × tracks exceeds this.
+    max_memory : float, optional
+        Refuse (before allocating) when samples × tracks × ``bytes_per_sample``
+        exceeds this many bytes.
 
     Returns
     -------
@@ -76,7 +84,7 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         # step must be refused here, before any array exists
         span = (end - start) / step + 1e-9
         count = math.floor(span) + 1 if math.isfinite(span) else math.inf  # an int, however large
-        _guard(count, tracks, max_samples)
+        _guard(count, tracks, max_samples, max_memory, bytes_per_sample)
         out = start + np.arange(count, dtype=np.float64) * step
         # the 1e-9 slack may admit a last sample a hair past the end
         # (start 1e-15, end 1, step 1 -> 1.000000000000001): it is the end
@@ -85,7 +93,7 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
         out = np.union1d(out, keys[(keys >= start) & (keys <= end)])
-    _guard(out.size, tracks, max_samples)
+    _guard(out.size, tracks, max_samples, max_memory, bytes_per_sample)
     return out
 
 
@@ -111,7 +119,7 @@ def _count(n) -> str:
     return f"{int(n)}" if n < 1e18 else f"{n:.3g}"
 
 
-def _guard(count, tracks: int, max_samples: int) -> None:
+def _guard(count, tracks: int, max_samples: int, max_memory=None, bytes_per_sample: float = BYTES_PER_SAMPLE) -> None:
     """Refuse when ``count`` samples x ``tracks`` exceeds ``max_samples``.
 
     ``count`` may be a float (even inf): it is checked before it is used to
@@ -128,6 +136,18 @@ def _guard(count, tracks: int, max_samples: int) -> None:
             f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
             f"lower --fps, or raise the limit with --max-samples)",
             param="max_samples",
+        )
+    if max_memory is None:
+        return
+    if isinstance(max_memory, bool) or not isinstance(max_memory, (int, float, np.integer)) or not max_memory > 0:
+        raise KeybakeError(f"expected a positive number of bytes, got {max_memory!r}", param="max_memory")
+    need = total * float(bytes_per_sample)
+    if not need <= max_memory:
+        raise KeybakeError(
+            f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples need ~{_size(need)} "
+            f"({bytes_per_sample:g} B per sample for this output, measured) and exceed the limit of "
+            f"{_size(max_memory)}; expected fewer samples (narrow the range, lower the rate) or a higher limit",
+            param="max_memory",
         )
 
 

@@ -8,7 +8,8 @@
 * :func:`assert_one_error` — exit 2, exactly one ``keybake: error:`` line on
   stderr holding the expected pieces, no traceback.
 * :func:`snapshot` / :func:`assert_untouched` — a pre-existing output file is
-  byte-for-byte unchanged and no temporary file is left beside it.
+  byte-for-byte unchanged and no temporary file is left beside it;
+  :func:`folder_state` — every file of a folder, to compare before and after.
 """
 from __future__ import annotations
 
@@ -131,3 +132,14 @@ def assert_untouched(path: str, data: bytes = PRECIOUS) -> None:
     with open(path, "rb") as f:
         assert f.read() == data, f"{path} was modified by a failed run"
     assert temp_leftovers(os.path.dirname(path)) == []
+
+
+def folder_state(folder) -> dict:
+    """name -> bytes of every regular file in ``folder`` (a symlink by its target's bytes)."""
+    out = {}
+    for name in sorted(os.listdir(str(folder))):
+        path = os.path.join(str(folder), name)
+        if os.path.isfile(path):
+            with open(path, "rb") as f:
+                out[name] = f.read()
+    return out

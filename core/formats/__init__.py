@@ -29,7 +29,7 @@ from .bounded import MAX_READ_BYTES, check_readable, read_stream
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
            "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output", "check_not_input",
-           "extension", "MAX_READ_BYTES", "USDC_MAGIC"]
+           "extension", "MAX_READ_BYTES", "USDC_MAGIC", "BYTES_PER_SAMPLE", "bytes_per_sample"]
 
 
 #: The registry: format name -> :class:`Format`, in registration order (live:
@@ -42,6 +42,13 @@ STDIO_FORMAT = "json"
 
 #: Keywords of :func:`load` / :func:`save` themselves, which no format option may take.
 RESERVED_OPTIONS = frozenset({"select", "format", "label", "final_path", "force", "inputs"})
+
+#: Peak bytes per sample (one track, one time) of a bake written to each
+#: extension: resample plus write, measured with bench/memory_per_sample.py
+#: (slope of peak RSS over 0.2-1.6 M samples: JSON 101, .usda 417, .usdc 808;
+#: a .usdc bake of 4 M samples peaked at 1.1 KB per sample), rounded up.
+#: The sample guard (``max_memory``) multiplies by these.
+BYTES_PER_SAMPLE = {".json": 128, ".usda": 512, ".usdc": 1100, ".usd": 1100}
 
 #: The first bytes of a binary USD (crate) file.
 USDC_MAGIC = b"PXR-USDC"
@@ -102,6 +109,15 @@ def extension(path) -> str:
     if not ext and name.startswith(".") and len(name) > 1 and "." not in name[1:]:
         ext = name  # os.path.splitext(".json") sees a hidden file without extension
     return ext.lower()
+
+
+def bytes_per_sample(path, format: str | None = None) -> float:
+    """Measured peak bytes per sample of a bake written to ``path`` (``-``: the format's stdout form)."""
+    fmt = format_for(None if str(path) == "-" else path, format, role="output")
+    ext = fmt.stdio_extension if str(path) == "-" or format else extension(path)
+    if ext not in BYTES_PER_SAMPLE:
+        ext = next((e for e in fmt.write_extensions if e in BYTES_PER_SAMPLE), None)
+    return float(BYTES_PER_SAMPLE.get(ext, max(BYTES_PER_SAMPLE.values())))
 
 
 def batch_target(path: str, out_dir: str, *, input_format: str | None = None,

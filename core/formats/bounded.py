@@ -33,11 +33,12 @@ def size_text(n: float) -> str:
     return f"{n:.3g} TiB"  # pragma: no cover
 
 
-def check_readable(path: str, limit: int = MAX_READ_BYTES) -> os.stat_result:
+def check_readable(path: str, limit: int | None = None) -> os.stat_result:
     """Refuse a path that is missing, a folder, unreadable, a device, or larger than ``limit``.
 
     A FIFO passes (it is read with :func:`read_stream`'s cap).  Returns its stat.
     """
+    limit = MAX_READ_BYTES if limit is None else limit  # looked up now: tests and callers may lower it
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -57,8 +58,9 @@ def check_readable(path: str, limit: int = MAX_READ_BYTES) -> os.stat_result:
     return st
 
 
-def read_stream(stream, label: str, limit: int = MAX_READ_BYTES) -> bytes:
-    """All bytes of ``stream``, refusing once more than ``limit`` arrive."""
+def read_stream(stream, label: str, limit: int | None = None) -> bytes:
+    """All bytes of ``stream``, refusing once more than ``limit`` (default :data:`MAX_READ_BYTES`) arrive."""
+    limit = MAX_READ_BYTES if limit is None else limit
     parts, total = [], 0
     while True:
         chunk = stream.read(min(CHUNK, limit + 1 - total))
@@ -72,7 +74,7 @@ def read_stream(stream, label: str, limit: int = MAX_READ_BYTES) -> bytes:
             raise KeybakeError(f"expected at most {size_text(limit)} (keybake's read limit), got more", file=label)
 
 
-def read_path(path: str, label: str | None = None, limit: int = MAX_READ_BYTES) -> bytes:
+def read_path(path: str, label: str | None = None, limit: int | None = None) -> bytes:
     """The bytes of the file at ``path`` (checked by :func:`check_readable`), at most ``limit``."""
     label = label or path
     check_readable(path, limit)

@@ -397,6 +397,8 @@ def _duplicate_key(data: bytes, doc) -> KeybakeError | None:
     pass); only when they differ is the document parsed again, keeping the
     pairs, to say where.
     """
+    # (a plain count of '":' is not enough: a spaced duplicate '"k" :' would
+    # hide the key it collapsed)
     if len(_KEY_END.findall(data)) == _parsed_keys(doc):
         return None
     try:
