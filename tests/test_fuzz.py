@@ -424,3 +424,134 @@ def test_huge_and_tiny_axes_mean_the_x_axis():
     anim = loads_json(REGRESSIONS["huge-and-tiny-axes"])
     for t in anim.tracks:
         assert np.allclose(t.rotation[0], [math.sqrt(0.5), math.sqrt(0.5), 0, 0])
+
+
+# -- issue 10: names, byte garbage behind valid prefixes, writer options ------------------
+
+#: Prefixes that make a reader think it knows what follows.
+PREFIXES = [b"", b"PXR-USDC", b"#usda 1.0\n", b"\xef\xbb\xbf", b"\xff\xfe", b"\xfe\xff", b"\xff\xfe\x00\x00",
+            b'{"format": "keybake", "version": 1, ', b'{"format": "keybake", "version": 1, "tracks": [',
+            b'{"format": "keybake", "version": 1, "tracks": [], "tracks": ']
+
+
+@st.composite
+def prefixed_garbage(draw):
+    """Bytes that start like something (a crate file, a BOM, a keybake document) and go on as garbage."""
+    head = draw(st.sampled_from(PREFIXES))
+    body = draw(st.one_of(st.binary(max_size=64), documents().map(doc_bytes),
+                          documents().map(lambda d: json.dumps(d).encode("utf-16"))))
+    return head + body
+
+
+@st.composite
+def duplicated_keys(draw):
+    """A valid document with one key of one of its objects written twice (text level), and that key's pointer."""
+    doc = draw(documents())
+    objects = [((), doc)] + [(("tracks", i), t) for i, t in enumerate(doc["tracks"])]
+    where, obj = draw(st.sampled_from(objects))
+    key = draw(st.sampled_from(sorted(obj)))
+    value = draw(st.sampled_from([obj[key], [], 0, "x"]))
+    spacing = draw(st.sampled_from([":", " : ", "\n:\t"]))
+    text = json.dumps(obj)[:-1] + ", " + json.dumps(key) + spacing + json.dumps(value) + "}"
+    if where:
+        tracks = [json.dumps(t) if i != where[1] else text for i, t in enumerate(doc["tracks"])]
+        top = {k: v for k, v in doc.items() if k != "tracks"}
+        data = json.dumps(top)[:-1] + ', "tracks": [' + ", ".join(tracks) + "]}"
+    else:
+        data = text
+    return data.encode(), "/" + "/".join(str(p) for p in where + (key,))  # keybake keys hold no / or ~
+
+
+@FUZZ
+@given(data=prefixed_garbage(), fmt=st.sampled_from([[], ["--input-format", "usd"], ["--input-format", "json"]]))
+def test_fuzz_prefixed_garbage_on_stdin(data, fmt):
+    """Anything on stdin: a bake or one error line, never an internal error or a traceback."""
+    result = run_cli(["inspect", "-", *fmt], input=data)
+    assert "Traceback" not in result.stderr, result.stderr
+    if result.code != 0:
+        assert result.code == 2, result.stderr
+        lines = result.stderr.splitlines()
+        assert lines and lines[-1].startswith("keybake: error: -: ") and "internal error" not in lines[-1], lines
+
+
+@FUZZ
+@given(case=duplicated_keys())
+def test_fuzz_duplicate_keys_are_refused_with_the_pointer(case):
+    data, pointer = case
+    with pytest.raises(KeybakeError) as e:
+        loads_json(data, "dup.json")
+    assert "more than once" in e.value.what, e.value.what
+    assert e.value.pointer == pointer and e.value.file == "dup.json"
+
+
+#: Characters that file systems and USD treat specially, and some that are just long in UTF-8.
+NAME_CHARS = st.sampled_from(list("abc.-_ é漢{}[]@#:;'\"\\\n\t") + ["\U0001F600"])
+
+
+@st.composite
+def output_names(draw):
+    """A file name of at most 255 bytes (NAME_MAX) with a written extension."""
+    ext = draw(st.sampled_from([".json", ".usda", ".usdc", ".JSON"]))
+    stem = draw(st.text(NAME_CHARS, min_size=0, max_size=130))
+    while len(os.fsencode(stem + ext)) > 255:
+        stem = stem[:-1]
+    return (stem + ext).replace("/", "_")
+
+
+WRITER_OPTIONS = st.fixed_dictionaries({}, optional={
+    "--usd-layout": st.sampled_from(["overlay", "flatten", "delta"]),
+    "--usd-ops": st.sampled_from(["trs", "matrix", "euler"]),
+    "--precision": st.sampled_from(["double", "float", "half"]),
+})
+
+
+@st.composite
+def plain_documents(draw):
+    """GOOD with moderate random keys: what varies is the name and the options, not the values
+    (extreme values against the output precision are the USD writer's own tests)."""
+    doc = copy.deepcopy(GOOD)
+    track = doc["tracks"][0]
+    track["translation"] = draw(st.lists(st.lists(st.floats(-100, 100), min_size=3, max_size=3), min_size=3, max_size=3))
+    track["scale"] = draw(st.lists(st.lists(st.floats(0.5, 2), min_size=3, max_size=3), min_size=3, max_size=3))
+    return doc
+
+
+@FUZZ
+@given(name=output_names(), options=WRITER_OPTIONS, same=st.booleans(), force=st.booleans(),
+       doc=plain_documents())
+def test_fuzz_output_names_and_writer_options(tmp_path_factory, name, options, same, force, doc):
+    """Any legal output name and writer options: a bake that reopens, or one error line with every file kept.
+
+    ``same`` writes over the input itself: refused unless ``--force`` (always for a USD overlay).
+    """
+    folder = tmp_path_factory.mktemp("names")
+    src = os.path.join(str(folder), "in.json")
+    with open(src, "wb") as f:
+        f.write(doc_bytes(doc))
+    out = "in.json" if same else name
+    usd_out = out.lower().endswith((".usda", ".usdc"))
+    args = ["resample", "in.json", "-o", out, "--max-samples", str(MAX_SAMPLES)]
+    if usd_out:
+        for flag, value in options.items():
+            args += [flag, value]
+    if force:
+        args.append("--force")
+    before = {n: open(os.path.join(str(folder), n), "rb").read() for n in os.listdir(str(folder))}
+    result = run_cli(args, cwd=str(folder))
+    assert "Traceback" not in result.stderr, result.stderr
+    leftovers = [n for n in os.listdir(str(folder)) if ".keybake-tmp" in n]
+    assert leftovers == [], leftovers
+    lines = result.stderr.splitlines()
+    if result.code != 0:
+        assert result.code == 2, result.stderr
+        assert lines[-1].startswith("keybake: error: ") and "internal error" not in lines[-1], lines[-1]
+        after = {n: open(os.path.join(str(folder), n), "rb").read() for n in os.listdir(str(folder))}
+        assert after == before, "a failed run changed a file"
+        if same and not force:
+            assert "--force: writing would replace the input" in lines[-1]
+        return
+    assert not (same and not force), "the input was replaced without --force"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KeybakeWarning)
+        again = keybake.load(os.path.join(str(folder), out))  # what keybake wrote, keybake reads
+    assert len(again.tracks) <= len(doc["tracks"])

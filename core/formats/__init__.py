@@ -296,6 +296,9 @@ def load(path_or_file, format: str | None = None, *, select=None, **options) -> 
         animation = _read(path_or_file, fmt, **options)
     except KeybakeError as e:  # every refusal of a reader names the file it read
         raise e.with_context(file=label)
+    except UnicodeDecodeError:  # e.g. OpenUSD's own error text quoting the undecodable bytes
+        raise KeybakeError(f"expected a valid {fmt.title} file, got bytes that are not UTF-8 text",
+                           file=label) from None
     return select_tracks(animation, select, file=label)
 
 
