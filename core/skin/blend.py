@@ -1,0 +1,191 @@
+"""Linear blend skinning and dual-quaternion skinning, vectorised in blocks.
+
+Conventions
+-----------
+* Matrices are column-vector 4×4 (``p' = M p``, translation in the last
+  column), shape (S, J, 4, 4): S samples (time codes) of J joints.
+* ``joint_indices`` (V, K) and ``weights`` (V, K): K influences per vertex;
+  influence k of vertex v is joint ``joint_indices[v, k]`` with weight
+  ``weights[v, k]``.
+* Output points are (S, V, 3).
+
+Both functions loop over blocks of (samples × vertices) and over the K
+influences — never over single vertices or samples — so memory is bounded
+by ``block`` (pairs of sample and vertex per block) whatever the mesh size.
+See ``docs/skinning.md`` for the formulas.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..dualquat import dq_dlb, dq_from_quat_translation, dq_transform_point
+from ..errors import KeybakeError
+from ..quaternion import quat_from_matrix
+
+__all__ = ["lbs", "dqs", "split_rigid", "DEFAULT_BLOCK", "SCALE_TOL"]
+
+#: (sample, vertex) pairs per block: ~64 k pairs keep the temporaries of one
+#: block (K influences × 12 or 8 doubles each) to a few tens of MB.
+DEFAULT_BLOCK = 1 << 16
+#: A joint whose stretch part A (M₃ = R·A) is within this of the identity
+#: (max abs entry) counts as rigid; when every joint is, DQS skips phase one.
+SCALE_TOL = 1e-12
+
+
+def _check(points, joint_indices, weights, matrices):
+    points = np.asarray(points, dtype=np.float64)
+    idx = np.asarray(joint_indices)
+    w = np.asarray(weights, dtype=np.float64)
+    m = np.asarray(matrices, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise KeybakeError(f"points: expected shape (V, 3), got {points.shape}", param="points")
+    v = points.shape[0]
+    if idx.ndim == 1:
+        idx = idx[:, None]
+    if w.ndim == 1:
+        w = w[:, None]
+    if idx.ndim != 2 or idx.shape[0] != v or w.shape != idx.shape:
+        raise KeybakeError(f"joint_indices, weights: expected shape ({v}, K) each, got {idx.shape} and {w.shape}",
+                           param="weights")
+    if not np.issubdtype(idx.dtype, np.integer):
+        raise KeybakeError(f"joint_indices: expected integers, got {idx.dtype}", param="joint_indices")
+    if m.ndim != 4 or m.shape[2:] != (4, 4):
+        raise KeybakeError(f"skinning_matrices: expected shape (S, J, 4, 4), got {m.shape}", param="skinning_matrices")
+    j = m.shape[1]
+    if idx.size and (idx.min() < 0 or idx.max() >= j):
+        bad = int(np.flatnonzero((idx < 0) | (idx >= j))[0])
+        raise KeybakeError(f"joint_indices: expected indices in [0, {j}), got {int(idx.reshape(-1)[bad])} "
+                           f"at vertex {bad // idx.shape[1]}", param="joint_indices")
+    return points, idx.astype(np.intp), w, m
+
+
+def _blocks(s: int, v: int, block: int):
+    """(sample slice, vertex slice) pairs covering S × V with about ``block`` pairs each."""
+    if block < 1:
+        raise KeybakeError(f"block: expected a positive number of (sample, vertex) pairs, got {block}", param="block")
+    vb = max(1, min(v, block))
+    sb = max(1, block // vb)
+    for s0 in range(0, s, sb):
+        for v0 in range(0, v, vb):
+            yield slice(s0, min(s, s0 + sb)), slice(v0, min(v, v0 + vb))
+
+
+def lbs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAULT_BLOCK) -> np.ndarray:
+    """Linear blend skinning: ``p'_s = (Σ_k w_k M_{s, j_k}) p`` for every sample s.
+
+    Parameters
+    ----------
+    points : array_like, shape (V, 3)
+        Rest points (already in the space the matrices expect, e.g. after a
+        geomBindTransform).
+    joint_indices : array_like of int, shape (V, K)
+    weights : array_like, shape (V, K)
+        Used as given (not normalised): ``Σ w = 1`` is the caller's choice.
+    skinning_matrices : array_like, shape (S, J, 4, 4)
+        Column-vector skinning matrices (joint pose × inverse bind pose).
+    block : int, keyword-only
+        (sample, vertex) pairs per block; bounds memory.
+
+    Returns
+    -------
+    ndarray, shape (S, V, 3)
+    """
+    p, idx, w, m = _check(points, joint_indices, weights, skinning_matrices)
+    s, v = m.shape[0], p.shape[0]
+    out = np.empty((s, v, 3))
+    top = m[:, :, :3, :]  # (S, J, 3, 4): the affine rows
+    for ss, vs in _blocks(s, v, block):
+        blend = np.zeros((ss.stop - ss.start, vs.stop - vs.start, 3, 4))
+        for k in range(idx.shape[1]):  # K is small (influences per vertex)
+            blend += w[vs, k, None, None] * top[ss][:, idx[vs, k]]
+        out[ss, vs] = np.einsum("svij,vj->svi", blend[..., :3], p[vs]) + blend[..., 3]
+    return out
+
+
+def split_rigid(skinning_matrices):
+    """Kavan's split of affine matrices ``M = [M₃ | t]`` into a rigid part and a stretch.
+
+    ``M₃ = R · A`` with R the rotation of the polar decomposition (the
+    closest rotation to M₃; a mirror keeps det R = +1 and puts the
+    reflection in A) and ``A = Rᵀ M₃`` (symmetric scale/shear).  So
+    ``M p = R (A p) + t``.
+
+    Parameters
+    ----------
+    skinning_matrices : array_like, shape (..., 4, 4)
+
+    Returns
+    -------
+    dq : ndarray, shape (..., 8)
+        Unit dual quaternions of (R, t).
+    stretch : ndarray, shape (..., 3, 3)
+        A.
+    """
+    m = np.asarray(skinning_matrices, dtype=np.float64)
+    m3 = m[..., :3, :3]
+    u, sv, vt = np.linalg.svd(m3)
+    flip = np.linalg.det(u @ vt) < 0
+    if np.any(flip):  # a mirror: the nearest rotation flips the least-stretched axis
+        u = u.copy()
+        u[flip, :, -1] *= -1.0
+    rot = u @ vt
+    stretch = np.swapaxes(rot, -1, -2) @ m3
+    dq = dq_from_quat_translation(quat_from_matrix(rot), m[..., :3, 3])
+    return dq, stretch
+
+
+def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAULT_BLOCK) -> np.ndarray:
+    """Dual-quaternion skinning (Kavan et al. 2008) with the two-phase treatment of scale.
+
+    Each skinning matrix is split by :func:`split_rigid` into a unit dual
+    quaternion σ_j of its rigid part (R_j, t_j) and a stretch A_j.  Then, per
+    vertex and sample:
+
+    1. phase one (only when some joint stretches): ``q = Σ_k ŵ_k A_{j_k} p``
+       with the weights normalised, ``ŵ = w / Σ w`` (LBS of the stretches);
+       otherwise ``q = p``;
+    2. phase two: ``σ = DLB(σ_{j_k}, w_k)`` — every σ is first flipped onto
+       the hemisphere of the pivot, the influence with the largest weight
+       (antipodality: σ and −σ are the same motion), then ``Σ w σ`` is
+       normalised (:func:`keybake.dq_dlb`) — and ``p' = σ (1 + ε q) σ̄*``
+       (:func:`keybake.dq_transform_point`).
+
+    A vertex whose weights are all zero has no blend to normalise: it keeps
+    its input position.
+
+    Parameters
+    ----------
+    points, joint_indices, weights, skinning_matrices, block
+        As for :func:`lbs`.
+
+    Returns
+    -------
+    ndarray, shape (S, V, 3)
+    """
+    p, idx, w, m = _check(points, joint_indices, weights, skinning_matrices)
+    s, v = m.shape[0], p.shape[0]
+    dq, stretch = split_rigid(m)  # (S, J, 8), (S, J, 3, 3): once per joint and sample
+    stretched = bool(np.abs(stretch - np.eye(3)).max(initial=0.0) > SCALE_TOL)
+    # pivot first: dq_dlb aligns every influence with influence 0
+    order = np.argsort(-w, axis=1, kind="stable")[:, :1]
+    rest = np.ones_like(w, dtype=bool)
+    np.put_along_axis(rest, order, False, axis=1)
+    perm = np.concatenate([order, np.nonzero(rest)[1].reshape(v, -1)], axis=1) if v else order
+    idx = np.take_along_axis(idx, perm, axis=1)
+    w = np.take_along_axis(w, perm, axis=1)
+    total = w.sum(axis=1)
+    live = total != 0
+    w_used = np.where(live[:, None], w, np.eye(1, w.shape[1]))  # dead vertices: identity of their pivot…
+    out = np.empty((s, v, 3))
+    for ss, vs in _blocks(s, v, block):
+        sigma = np.moveaxis(dq[ss][:, idx[vs]], 2, 0)  # (K, Sb, Vb, 8)
+        if stretched:
+            nw = w_used[vs] / w_used[vs].sum(axis=1, keepdims=True)
+            a = np.einsum("vk,skvij->svij", nw, np.moveaxis(stretch[ss][:, idx[vs]], 2, 1))
+            q = np.einsum("svij,vj->svi", a, p[vs])
+        else:
+            q = np.broadcast_to(p[vs], (ss.stop - ss.start,) + p[vs].shape)
+        blend = dq_dlb(sigma, w_used[vs].T[:, None, :])
+        moved = dq_transform_point(blend, q)
+        out[ss, vs] = np.where(live[vs, None], moved, p[vs])  # …then put back where they were
+    return out
