@@ -1,0 +1,152 @@
+"""Bake the skinned meshes of a USD stage at any sample times.
+
+The joints' local transforms come either from keybake's own reader and
+interpolation (``method`` = any registered method: the SkelAnimation's
+keys, evaluated with slerp, screw, …) or, for ``method="source"``, from
+UsdSkel's own evaluation (``SkeletonQuery.ComputeJointLocalTransforms``,
+which is what ``UsdSkel.BakeSkinning`` uses).  Then (see :mod:`.usd`)
+skeleton-space composition, skinning matrices, the blend
+(:func:`keybake.skin.lbs` / :func:`keybake.skin.dqs`, or each prim's own
+``primvars:skel:skinningMethod`` for ``skinning="source"``) and the move
+into the prim's space.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Usd
+
+from ..errors import KeybakeError, warn
+from ..formats.usd.diagnostics import captured_diagnostics, open_stage
+from ..formats.usd.read import read_usd
+from ..matrix import matrix_from_trs
+from ..model import Animation
+from ..resample import resample
+from .blend import DEFAULT_BLOCK, dqs, lbs
+from .usd import find_rigs, gprim_from_skel, skel_space
+
+__all__ = ["bake_skinning", "SkinBake", "SKINNING_CHOICES"]
+
+SKINNING_CHOICES = ("source", "dqs", "lbs")
+_BLEND = {"lbs": lbs, "dqs": dqs}
+
+
+@dataclass
+class SkinBake:
+    """Baked points: ``times`` (S,) and, per skinned prim path, points (S, V, 3) in the prim's own space.
+
+    ``animation`` carries the source's timing and metadata (and its path,
+    which the overlay sublayers); ``roots`` are the SkelRoot paths whose
+    skinning the overlay switches off (the points are already deformed).
+    """
+
+    animation: Animation
+    times: np.ndarray
+    points: dict = field(default_factory=dict)
+    skinning: dict = field(default_factory=dict)
+    roots: list = field(default_factory=list)
+
+
+def _sample_times(animation: Animation, method: str, options: dict) -> tuple[np.ndarray, dict]:
+    """The sample times (resample's own rules and checks) and the joint tracks baked at them."""
+    tracks = animation.tracks
+    stand_in = method == "source"  # the times do not depend on the method: any evaluates them
+    if not tracks:  # nothing animated: one sample at the start
+        t0 = animation.start_time_code if animation.start_time_code is not None else 0.0
+        return np.array([float(t0)]), {}
+    baked = resample(animation, method="slerp" if stand_in else method, **options)
+    times = np.asarray(baked.tracks[0].times)
+    joints = {} if stand_in else {(t.name, t.joint): t for t in baked.tracks if t.joint is not None}
+    return times, joints
+
+
+def _locals_from_tracks(rig, joints: dict, n: int) -> np.ndarray:
+    """(S, J, 4, 4) joint-local transforms from keybake's baked joint tracks, rest pose elsewhere."""
+    local = np.broadcast_to(rig.rest, (n,) + rig.rest.shape).copy()
+    for j, name in enumerate(rig.joints):
+        track = joints.get((rig.anim, name)) if rig.anim_joint[j] >= 0 else None
+        if track is not None:
+            local[:, j] = matrix_from_trs(track.translation, track.rotation, track.scale)
+    return local
+
+
+def _locals_from_usdskel(rig, times) -> np.ndarray:
+    """(S, J, 4, 4) joint-local transforms exactly as UsdSkel evaluates them (``method="source"``)."""
+    rows = [rig.query.ComputeJointLocalTransforms(Usd.TimeCode(float(t))) for t in times]
+    return np.swapaxes(np.array(rows, dtype=np.float64).reshape(len(times), -1, 4, 4), -1, -2)
+
+
+def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", block: int = DEFAULT_BLOCK,
+                  label: str | None = None, **sampling) -> SkinBake:
+    """Deform every skinned point-based prim of a USD stage at the sample times.
+
+    Parameters
+    ----------
+    path : str
+        The USD stage.
+    method : str
+        How the joints move between their keys: a key of
+        :data:`keybake.methods.METHODS`, or ``"source"`` for UsdSkel's own
+        evaluation (linear / slerp of the authored samples).
+    skinning : {"source", "dqs", "lbs"}
+        The blend; ``source`` honours each prim's ``primvars:skel:skinningMethod``.
+    block : int
+        (sample, vertex) pairs per block of the blend.
+    **sampling
+        ``fps``, ``step``, ``times``, ``start``, ``end``, ``keep_keys``,
+        ``extrapolate``, ``max_samples``: as for :func:`keybake.resample`.
+
+    Returns
+    -------
+    SkinBake
+    """
+    if skinning not in SKINNING_CHOICES:
+        raise KeybakeError(f"expected one of {', '.join(SKINNING_CHOICES)}, got {skinning!r}", param="skinning")
+    path = str(path)
+    file = label or path
+    stage = open_stage(path, file)
+    with captured_diagnostics():
+        rigs = find_rigs(stage, file)
+    animation = read_usd(path, label=label)
+    if label != "-":  # the overlay sublayers the file itself (stdin has none to point at)
+        animation = animation.replace(source_path=os.path.abspath(path))
+    if not rigs:
+        raise KeybakeError("expected a SkelRoot binding a Skeleton to point-based prims, got none", file=file)
+    anims = {r.anim for r in rigs}
+    joint_anim = animation.replace(tracks=[t for t in animation.tracks if t.joint is not None and t.name in anims])
+    try:
+        times, joints = _sample_times(joint_anim if joint_anim.tracks else animation, method, sampling)
+    except KeybakeError as err:
+        raise err.with_context(file=file)
+    bake = SkinBake(animation=animation, times=times)
+    with captured_diagnostics():
+        for rig in rigs:
+            local = _locals_from_usdskel(rig, times) if method == "source" else _locals_from_tracks(rig, joints, len(times))
+            matrices = skel_space(rig, local) @ np.linalg.inv(rig.bind)
+            for prim in rig.prims:
+                if prim.has_normals:
+                    warn("normals are not deformed (only points): the baked normals keep their rest values",
+                         file=file, track=prim.path)
+                kind = prim.skinning if skinning == "source" else skinning
+                rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
+                skel_pts = _BLEND[kind](rest, prim.joint_indices, prim.weights, matrices, block=block)
+                to_gprim = gprim_from_skel(stage, rig.skeleton, prim.path, times)
+                bake.points[prim.path] = np.einsum("sij,svj->svi", to_gprim[:, :3, :3], skel_pts) + to_gprim[:, None, :3, 3]
+                bake.skinning[prim.path] = kind
+    bake.roots = sorted({str(_skel_root(stage, p)) for p in bake.points} - {"None"})
+    return bake
+
+
+def _skel_root(stage, path: str):
+    """The SkelRoot above ``path`` (the prim whose skinning the overlay turns off)."""
+    from pxr import UsdSkel
+
+    prim = stage.GetPrimAtPath(path)
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdSkel.Root):
+            return prim.GetPath()
+        prim = prim.GetParent()
+    return None
+
