@@ -26,5 +26,7 @@ from .dualquat import (  # noqa: E402
     screw_from_dq, dq_sclerp, dq_dlb,
 )
 from .matrix import matrix_from_trs, trs_from_matrix  # noqa: E402
+from .world import world, world_matrices  # noqa: E402
+from . import skin  # noqa: E402  (numpy only; keybake.skin.usd / .bake import pxr when used)
 
 __all__ = [name for name in dir() if not name.startswith("_")]

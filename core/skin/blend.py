@@ -18,15 +18,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dualquat import dq_dlb, dq_from_quat_translation, dq_transform_point
+from ..dualquat import dq_dlb, dq_from_quat_translation, quat_translation_from_dq
 from ..errors import KeybakeError
-from ..quaternion import quat_from_matrix
+from ..quaternion import quat_from_matrix, quat_rotate
 
 __all__ = ["lbs", "dqs", "split_rigid", "DEFAULT_BLOCK", "SCALE_TOL"]
 
-#: (sample, vertex) pairs per block: ~64 k pairs keep the temporaries of one
-#: block (K influences × 12 or 8 doubles each) to a few tens of MB.
-DEFAULT_BLOCK = 1 << 16
+#: (sample, vertex) pairs per block: 16 k pairs keep the temporaries of one
+#: block (K influences × 12 or 8 doubles each) to a few MB, cache-sized,
+#: which measured fastest (bench/skin.py).
+DEFAULT_BLOCK = 1 << 14
 #: A joint whose stretch part A (M₃ = R·A) is within this of the identity
 #: (max abs entry) counts as rigid; when every joint is, DQS skips phase one.
 SCALE_TOL = 1e-12
@@ -93,12 +94,11 @@ def lbs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
     p, idx, w, m = _check(points, joint_indices, weights, skinning_matrices)
     s, v = m.shape[0], p.shape[0]
     out = np.empty((s, v, 3))
-    top = m[:, :, :3, :]  # (S, J, 3, 4): the affine rows
+    top = np.ascontiguousarray(m[:, :, :3, :])  # (S, J, 3, 4): the affine rows
+    hom = np.concatenate([p, np.ones((v, 1))], axis=1)
     for ss, vs in _blocks(s, v, block):
-        blend = np.zeros((ss.stop - ss.start, vs.stop - vs.start, 3, 4))
-        for k in range(idx.shape[1]):  # K is small (influences per vertex)
-            blend += w[vs, k, None, None] * top[ss][:, idx[vs, k]]
-        out[ss, vs] = np.einsum("svij,vj->svi", blend[..., :3], p[vs]) + blend[..., 3]
+        blend = np.einsum("vk,svkij->svij", w[vs], top[ss][:, idx[vs]])  # Σ_k w_k M_{j_k}
+        out[ss, vs] = np.einsum("svij,vj->svi", blend, hom[vs])
     return out
 
 
@@ -148,7 +148,9 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
        the hemisphere of the pivot, the influence with the largest weight
        (antipodality: σ and −σ are the same motion), then ``Σ w σ`` is
        normalised (:func:`keybake.dq_dlb`) — and ``p' = σ (1 + ε q) σ̄*``
-       (:func:`keybake.dq_transform_point`).
+       (:func:`keybake.dq_transform_point`; computed as ``R q + t`` of σ,
+       :func:`keybake.quat_translation_from_dq`, the same motion in fewer
+       products).
 
     A vertex whose weights are all zero has no blend to normalise: it keeps
     its input position.
@@ -186,6 +188,8 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
         else:
             q = np.broadcast_to(p[vs], (ss.stop - ss.start,) + p[vs].shape)
         blend = dq_dlb(sigma, w_used[vs].T[:, None, :])
-        moved = dq_transform_point(blend, q)
+        # σ (1 + ε q) σ̄* for a unit σ is R q + t: the same motion, a third of the products
+        rot, trans = quat_translation_from_dq(blend)
+        moved = quat_rotate(rot, q) + trans
         out[ss, vs] = np.where(live[vs, None], moved, p[vs])  # …then put back where they were
     return out
