@@ -40,6 +40,7 @@ FORMAT = Format(
     read=read,
     write=write,
     stdio_extension=".usda",
+    reads_selection=True,  # read_usd skips unselected prims; keybake.formats.load still judges the selection
     writer_options=(
         Option("usd_layout", "overlay", USD_LAYOUTS,
                help="USD output: an overlay sublayering the input, one flattened stage, or only the overs."),
