@@ -7,7 +7,7 @@ import click
 
 import keybake
 
-from . import convert, diff, inspect, resample, schema
+from . import convert, diff, inspect, resample, schema, skin
 from .flags import flag_of
 from .registry import RegistryGroup, register_command
 from .session import EXIT_BROKEN_PIPE, EXIT_ERROR, EXIT_INTERRUPTED, fail, silence_stdout
@@ -30,6 +30,7 @@ register_command(convert.command)
 register_command(inspect.command)
 register_command(diff.command)
 register_command(schema.command)
+register_command(skin.command)
 
 
 def _bad_parameter(e: click.BadParameter) -> str:

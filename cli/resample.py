@@ -7,6 +7,7 @@ import click
 
 import keybake
 from keybake.formats import batch_target
+from keybake.world import SPACES, check_world_output
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .session import session
@@ -40,9 +41,11 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @output_options
 @click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
 @sampling_options
+@click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
+              help="local: each track's own transform; world: composed through every ancestor (JSON output).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, space, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -56,7 +59,10 @@ def command(inputs, output, out_dir, input_format, output_format, select, **kw):
         pairs = targets(inputs, output, out_dir, input_format, output_format)
         for _, dst in pairs:
             s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
+            if space == "world":
+                check_world_output(dst, output_format)
+        bake = keybake.world if space == "world" else keybake.resample
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)
+            s.save(bake(anim, **sampling), dst, output_format=output_format)
             s.progress(f"keybake: baked {src} -> {dst}")

@@ -33,7 +33,7 @@ from .matrix import matrix_from_trs, trs_from_matrix
 from .model import Animation, Track
 from .resample import resample
 
-__all__ = ["world", "world_matrices", "SPACES"]
+__all__ = ["world", "world_matrices", "check_world_output", "SPACES"]
 
 #: ``--space`` choices.
 SPACES = ("local", "world")
@@ -174,3 +174,19 @@ def world(animation: Animation, times=None, *, method="slerp", **options) -> Ani
         out.append(Track(name=track.name, joint=None, times=track.times, translation=t, rotation=r, scale=s,
                          parent=None, source=track.source, baked=True))  # origin: a local evaluation, not this
     return baked.replace(tracks=out)
+
+
+def check_world_output(path, format: str | None = None) -> None:
+    """Refuse a USD output for world-space tracks (before the bake).
+
+    A world transform written as a prim's ops is right only under
+    ``!resetXformStack!``, which the USD writer does not author yet for
+    prims whose source does not reset; JSON output (no parents) is exact.
+    """
+    from .formats import format_for
+
+    fmt = format_for(None if str(path) == "-" else str(path), format, role="output")
+    if fmt.name == "usd":
+        raise KeybakeError("expected a JSON output for world-space tracks, got USD (a world transform needs "
+                           "!resetXformStack! ops, which the USD writer does not author yet)", file=str(path),
+                           param="space")

@@ -17,11 +17,14 @@ import numpy as np
 from pxr import Sdf, Tf, UsdGeom
 
 from ..errors import KeybakeError
+from ..formats.atomic import atomic_output, check_destination
 from ..formats.usd.diagnostics import captured_diagnostics, open_stage, tf_messages
 from ..formats.usd.text import time_samples
 from .bake import SkinBake
 
-__all__ = ["write_skin_overlay", "overlay_text"]
+__all__ = ["save_skin", "write_skin_overlay", "overlay_text", "SKIN_EXTENSIONS"]
+
+SKIN_EXTENSIONS = (".usda", ".usdc", ".usd")
 
 
 def _header(bake: SkinBake, sublayer: str | None) -> str:
@@ -92,10 +95,7 @@ def write_skin_overlay(bake: SkinBake, tmp_path, *, final_path=None) -> None:
     if source and os.path.realpath(final) == os.path.realpath(source):
         raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another output path",
                            file=final)
-    ext = os.path.splitext(str(tmp_path))[1].lower()
-    if ext not in (".usda", ".usdc", ".usd"):
-        raise KeybakeError(f"cannot write {ext or 'files without an extension'}; expected .usda, .usdc or .usd",
-                           file=final)
+    ext = check_skin_output(final)
     stage = open_stage(source, source) if source else None
     text = overlay_text(bake, _sublayer(source, final) if source else None, stage)
     if ext == ".usda":
@@ -109,3 +109,24 @@ def write_skin_overlay(bake: SkinBake, tmp_path, *, final_path=None) -> None:
                 raise KeybakeError("could not write the USD layer", file=final)
         except Tf.ErrorException as exc:
             raise KeybakeError(f"could not write the USD layer: {tf_messages(exc)}", file=final) from None
+
+
+def check_skin_output(path) -> str:
+    """Refuse, before any work, an output a skin overlay cannot be written to; returns its extension."""
+    path = str(path)
+    if path == "-":
+        raise KeybakeError("expected an output file (an overlay sublayers its input by a relative path), "
+                           "got '-' (stdout)", param="output")
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in SKIN_EXTENSIONS:
+        raise KeybakeError(f"cannot write {ext or 'files without an extension'}; expected .usda, .usdc or .usd",
+                           file=path)
+    check_destination(path)
+    return ext
+
+
+def save_skin(bake: SkinBake, path) -> None:
+    """Write the overlay atomically (a failed write leaves any existing file as it was)."""
+    check_skin_output(path)
+    with atomic_output(str(path)) as tmp:
+        write_skin_overlay(bake, tmp, final_path=str(path))

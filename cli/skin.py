@@ -1,0 +1,64 @@
+"""``keybake skin``: bake the skinned meshes of a USD stage to point caches (:mod:`keybake.skin`)."""
+from __future__ import annotations
+
+import click
+
+import keybake
+from keybake.methods import METHODS
+from keybake.skin import DEFAULT_BLOCK
+from keybake.skin.bake import SKINNING_CHOICES, bake_skinning
+from keybake.skin.write import check_skin_output, save_skin
+
+from .options import MethodType, common_options, sampling_options
+from .session import session
+
+SAMPLING = tuple(k for k in keybake.RESAMPLE_DEFAULTS if k != "method")
+#: ``--method source``: the joints as UsdSkel itself plays the SkelAnimation.
+SOURCE = "source"
+
+
+class JointMethodType(MethodType):
+    """A registered method, or ``source`` (UsdSkel's own evaluation of the joints)."""
+
+    def convert(self, value, param, ctx):
+        if value != SOURCE and value not in METHODS:
+            self.fail(f"expected one of {', '.join(dict.fromkeys([*METHODS, SOURCE]))}, got {value!r}", param, ctx)
+        return value
+
+    def get_metavar(self, param, ctx=None):
+        return "[" + "|".join(dict.fromkeys([*METHODS, SOURCE])) + "]"
+
+
+@click.command("skin")
+@click.argument("input_path", metavar="INPUT")
+@click.option("-o", "--output", metavar="FILE", required=True, help="Output overlay (.usda, .usdc or .usd).")
+@click.option("--skinning", type=click.Choice(SKINNING_CHOICES), default="source", show_default=True,
+              help="Blend: dual-quaternion, linear, or each prim's own primvars:skel:skinningMethod.")
+@click.option("--block", type=int, default=DEFAULT_BLOCK, show_default=True,
+              help="(sample, vertex) pairs skinned at once; bounds memory.")
+@sampling_options
+@common_options
+def command(input_path, output, skinning, block, method, **kw):
+    """Deform every skinned mesh of a USD stage at new sample times.
+
+    The joints move between their keys by --method (or, with --method
+    source, as UsdSkel plays them); the points are written as time samples
+    in a USD overlay that sublayers INPUT.
+
+    \b
+    Examples:
+      keybake skin character.usda -o baked.usda --fps 60 --method screw
+      keybake skin character.usda -o baked.usdc --skinning dqs --step 0.5
+    """
+    with session(**kw) as s:
+        check_skin_output(output)  # fail before a long bake, not after it
+        sampling = {k: kw[k] for k in SAMPLING}
+        bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, **sampling)
+        save_skin(bake, output)
+        s.progress(f"keybake: skinned {len(bake.points)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
+
+
+for _param in command.params:  # the shared --method, widened to "source" for the joints
+    if _param.name == "method":
+        _param.type = JointMethodType()
+        _param.lead = "How the joints move between their keys (source: as UsdSkel plays them)"
