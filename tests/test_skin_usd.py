@@ -193,7 +193,7 @@ def test_what_is_not_baked_is_reported(tmp_path):
     text = "\n".join(str(r.message) for r in record)
     for prim in ("/Root/Sphere", "/Root/Cube", "/Root/Cylinder"):
         assert prim not in bake.points and f"{prim}: a skinned" in text
-    assert "/Root/MeshWithNormals: normals are not deformed" in text
+    assert "normals are not deformed" not in text  # vertex and faceVarying normals are skinned
 
 
 def test_a_stage_without_skinning_is_refused():
@@ -205,3 +205,46 @@ def test_unknown_skinning_is_named():
     with pytest.raises(KeybakeError) as err:
         bake_skinning(fixture("lbs.usda"), skinning="cubic")
     assert err.value.param == "skinning"
+
+
+@pytest.mark.parametrize("name, paths", [
+    ("lbs.usda", {"/Root/MeshWithNormals", "/Root/MeshWithFaceVaryingNormals"}),
+    ("dqs.usda", {"/Root/MeshWithNormals", "/Root/MeshWithFaceVaryingNormals"}),
+])
+@pytest.mark.parametrize("method", ["source", "slerp"])
+def test_vertex_and_face_varying_normals_equal_bakeskinnings(tmp_path, name, paths, method):
+    src = fixture(name)
+    times = authored_times(src)
+    ours, bake = overlay(src, tmp_path, method=method, times=times)
+    oracle = usd_baked(src, tmp_path)
+    assert_normals_equal(ours, oracle, bake, paths, times)
+
+
+@pytest.mark.parametrize("skinning, token", [("lbs", "classicLinear"), ("dqs", "dualQuaternion")])
+def test_normals_under_non_uniform_joint_scale(tmp_path, skinning, token):
+    """tube.usda's mid joint scales (1.4, 0.8, 1) at t=12: normals move by the inverse transposes.
+
+    LBS equals UsdSkel at every key.  DQS too, except at the stretched key:
+    there UsdSkel takes the rotation of each inverse-transposed matrix by
+    Gram-Schmidt (``GetOrthonormalized``) while keybake takes the polar
+    rotation (the rotation its points use), so they differ by a few
+    thousandths there — and agree at every other key.
+    """
+    src = fixture("tube.usda")
+    times = authored_times(src)
+    ours, bake = overlay(src, tmp_path, method="source", skinning=skinning, times=times)
+    oracle = usd_baked(src, tmp_path, skinning_method=token)
+    exact = times if skinning == "lbs" else times[times != 12]
+    assert_normals_equal(ours, oracle, bake, {"/World/Char/Tube"}, exact)
+    if skinning == "dqs":
+        assert_normals_equal(ours, oracle, bake, {"/World/Char/Tube"}, [12.0], atol=1e-2)
+
+
+def assert_normals_equal(ours, oracle, bake, paths, times, atol=1e-5):
+    assert set(bake.normals) == paths
+    for path in bake.normals:
+        expected = UsdGeom.PointBased(oracle.GetPrimAtPath(path)).GetNormalsAttr()
+        got = UsdGeom.PointBased(ours.GetPrimAtPath(path)).GetNormalsAttr()
+        assert set(times) <= set(got.GetTimeSamples())
+        for t in times:
+            np.testing.assert_allclose(np.array(got.Get(t)), np.array(expected.Get(t)), atol=atol, err_msg=(path, t))

@@ -35,7 +35,8 @@ _BLEND = {"lbs": lbs, "dqs": dqs}
 
 @dataclass
 class SkinBake:
-    """Baked points: ``times`` (S,) and, per skinned prim path, points (S, V, 3) in the prim's own space.
+    """Baked points: ``times`` (S,) and, per skinned prim path, points (S, V, 3) in the prim's own space
+    (and ``normals`` (S, N, 3) where the prim has vertex or faceVarying normals).
 
     ``animation`` carries the source's timing and metadata (and its path,
     which the overlay sublayers); ``roots`` are the SkelRoot paths whose
@@ -45,6 +46,7 @@ class SkinBake:
     animation: Animation
     times: np.ndarray
     points: dict = field(default_factory=dict)
+    normals: dict = field(default_factory=dict)
     skinning: dict = field(default_factory=dict)
     roots: list = field(default_factory=list)
 
@@ -76,6 +78,33 @@ def _locals_from_usdskel(rig, times) -> np.ndarray:
     """(S, J, 4, 4) joint-local transforms exactly as UsdSkel evaluates them (``method="source"``)."""
     rows = [rig.query.ComputeJointLocalTransforms(Usd.TimeCode(float(t))) for t in times]
     return np.swapaxes(np.array(rows, dtype=np.float64).reshape(len(times), -1, 4, 4), -1, -2)
+
+
+def _inverse_transpose(m: np.ndarray) -> np.ndarray:
+    """Direction matrices (..., 4, 4) of the 3×3 parts' inverse transposes (no translation): how normals move."""
+    out = np.zeros(m.shape[:-2] + (4, 4))
+    out[..., :3, :3] = np.swapaxes(np.linalg.inv(m[..., :3, :3]), -1, -2)
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
+
+
+def _skin_normals(prim, kind: str, matrices, to_gprim, block: int) -> np.ndarray:
+    """Normals (S, N, 3) skinned as UsdSkel does: by the inverse transposes, each normal with its point's influences.
+
+    ``n_skel = unit(blend(N_j, geomBind⁻ᵀ n))`` with ``N_j = M_j⁻ᵀ`` (LBS, or
+    DQS of the N_j), then ``n_gprim = G⁻ᵀ n_skel`` for ``G`` = skel to
+    gprim space (not renormalised, as UsdSkel.BakeSkinning leaves it).
+    """
+    rest = prim.normals @ _inverse_transpose(prim.geom_bind)[:3, :3].T
+    pts = prim.normal_points
+    skel_n = _unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts], _inverse_transpose(matrices),
+                                block=block))
+    return np.einsum("sij,svj->svi", _inverse_transpose(to_gprim)[:, :3, :3], skel_n)
 
 
 def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", block: int = DEFAULT_BLOCK,
@@ -126,8 +155,8 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
             local = _locals_from_usdskel(rig, times) if method == "source" else _locals_from_tracks(rig, joints, len(times))
             matrices = skel_space(rig, local) @ np.linalg.inv(rig.bind)
             for prim in rig.prims:
-                if prim.has_normals:
-                    warn("normals are not deformed (only points): the baked normals keep their rest values",
+                if prim.normals_skipped:
+                    warn(f"{prim.normals_skipped} are not deformed (only vertex and faceVarying normals are)",
                          file=file, track=prim.path)
                 kind = prim.skinning if skinning == "source" else skinning
                 rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
@@ -135,6 +164,8 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
                 to_gprim = gprim_from_skel(stage, rig.skeleton, prim.path, times)
                 bake.points[prim.path] = np.einsum("sij,svj->svi", to_gprim[:, :3, :3], skel_pts) + to_gprim[:, None, :3, 3]
                 bake.skinning[prim.path] = kind
+                if prim.normals is not None:
+                    bake.normals[prim.path] = _skin_normals(prim, kind, matrices, to_gprim, block)
     bake.roots = sorted({str(_skel_root(stage, p)) for p in bake.points} - {"None"})
     return bake
 

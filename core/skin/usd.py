@@ -43,7 +43,10 @@ class SkinnedPrim:
     joint_indices (V, K) into the skeleton's joint order (``skel:joints``
     already remapped); weights (V, K) as UsdSkel normalises them;
     geom_bind (4, 4); skinning : "lbs" or "dqs" (its skinningMethod);
-    has_normals : normals authored (not deformed by keybake).
+    normals (N, 3) rest normals or None, normal_points (N,) the point each
+    normal belongs to (``vertex`` normals: the identity; ``faceVarying``:
+    ``faceVertexIndices``); normals_skipped : authored normals of another
+    interpolation (not deformed, reported).
     """
 
     path: str
@@ -52,7 +55,9 @@ class SkinnedPrim:
     weights: np.ndarray
     geom_bind: np.ndarray
     skinning: str
-    has_normals: bool = False
+    normals: np.ndarray | None = None
+    normal_points: np.ndarray | None = None
+    normals_skipped: str | None = None
 
 
 @dataclass
@@ -118,10 +123,27 @@ def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
     if method not in SKINNING_TOKENS:
         raise KeybakeError(f"primvars:skel:skinningMethod: expected classicLinear or dualQuaternion, got {method!r}",
                            file=file, track=path)
-    normals = UsdGeom.PointBased(prim).GetNormalsAttr()
     return SkinnedPrim(path=path, points=points, joint_indices=idx, weights=weights,
                        geom_bind=_column(query.GetGeomBindTransform(Usd.TimeCode.EarliestTime()))[0],
-                       skinning=SKINNING_TOKENS[method], has_normals=bool(normals and normals.HasAuthoredValue()))
+                       skinning=SKINNING_TOKENS[method], **_normals(prim, len(points)))
+
+
+def _normals(prim, n_points: int) -> dict:
+    """The rest normals UsdSkel deforms (``vertex`` or ``faceVarying`` ``normals``), and the point of each."""
+    geom = UsdGeom.PointBased(prim)
+    attr = geom.GetNormalsAttr()
+    if not attr or not attr.HasAuthoredValue():
+        return {}
+    value = attr.Get(Usd.TimeCode.EarliestTime())
+    normals = np.array(value if value is not None else [], dtype=np.float64).reshape(-1, 3)
+    interpolation = str(geom.GetNormalsInterpolation())
+    if interpolation == UsdGeom.Tokens.vertex and len(normals) == n_points:
+        return dict(normals=normals, normal_points=np.arange(n_points))
+    if interpolation == UsdGeom.Tokens.faceVarying and prim.IsA(UsdGeom.Mesh):
+        fvi = np.array(UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get() or [], dtype=np.intp)
+        if len(fvi) == len(normals) and (not fvi.size or (fvi.min() >= 0 and fvi.max() < n_points)):
+            return dict(normals=normals, normal_points=fvi)
+    return dict(normals_skipped=f"{interpolation} normals ({len(normals)} for {n_points} points)")
 
 
 def _rig(cache, binding, file: str) -> Rig:

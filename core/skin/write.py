@@ -1,7 +1,9 @@
 """Write a :class:`~keybake.skin.bake.SkinBake` as a USD overlay.
 
 The layer sublayers the input and authors, on each baked prim,
-``point3f[] points.timeSamples`` (float, as the schema types them) and, for
+``point3f[] points.timeSamples`` (float, as the schema types them), the
+skinned ``normal3f[] normals.timeSamples`` where it has vertex or
+faceVarying normals, and, for
 boundables, ``float3[] extent.timeSamples`` (min and max of the baked
 points), through keybake's shared ``.usda`` emitter
 (:func:`keybake.formats.usd.text.time_samples`).  Each SkelRoot whose prims
@@ -49,6 +51,8 @@ def _bodies(bake: SkinBake, stage) -> dict:
         out[path] = ("Xform", "\0float3[] extentsHint = None\n" if hint and hint.HasAuthoredValue() else "")
     for path, pts in bake.points.items():
         text = time_samples("point3f[]", "points", bake.times, pts, "\0", "float")
+        if path in bake.normals:
+            text += time_samples("normal3f[]", "normals", bake.times, bake.normals[path], "\0", "float")
         if stage is None or UsdGeom.Boundable(stage.GetPrimAtPath(path)):
             extent = np.stack([pts.min(axis=1), pts.max(axis=1)], axis=1).astype(np.float32)
             text += time_samples("float3[]", "extent", bake.times, extent, "\0", "float")
