@@ -187,13 +187,21 @@ def test_usdc_output_holds_the_same_points(tmp_path):
     np.testing.assert_allclose(got, bake.points["/World/Char/Tube"][5], rtol=1e-6, atol=1e-6)
 
 
-def test_what_is_not_baked_is_reported(tmp_path):
-    with pytest.warns(Warning) as record:
-        bake = bake_skinning(fixture("lbs.usda"), method="slerp", fps=24)
-    text = "\n".join(str(r.message) for r in record)
-    for prim in ("/Root/Sphere", "/Root/Cube", "/Root/Cylinder"):
-        assert prim not in bake.points and f"{prim}: a skinned" in text
-    assert "normals are not deformed" not in text  # vertex and faceVarying normals are skinned
+@pytest.mark.parametrize("name", ["lbs.usda", "dqs.usda"])
+@pytest.mark.parametrize("method", ["source", "screw"])
+def test_rigid_prims_that_are_not_point_based_get_bakeskinnings_transform(tmp_path, name, method):
+    """A skinned Sphere / Cube / Cylinder (constant influences; the Cube blends two joints) is baked as a transform."""
+    src = fixture(name)
+    times = authored_times(src)
+    ours, bake = overlay(src, tmp_path, method=method, times=times)
+    oracle = usd_baked(src, tmp_path)
+    assert set(bake.transforms) == {"/Root/Sphere", "/Root/Cube", "/Root/Cylinder"}
+    for path in bake.transforms:
+        assert ours.GetPrimAtPath(path).GetAttribute("xformOp:transform").GetTimeSamples() == list(times)
+        for t in times:
+            expected = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(oracle.GetPrimAtPath(path)))
+            got = np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(ours.GetPrimAtPath(path)))
+            np.testing.assert_allclose(got, expected, atol=1e-6, err_msg=(path, t))
 
 
 def test_a_stage_without_skinning_is_refused():

@@ -36,7 +36,9 @@ _BLEND = {"lbs": lbs, "dqs": dqs}
 @dataclass
 class SkinBake:
     """Baked points: ``times`` (S,) and, per skinned prim path, points (S, V, 3) in the prim's own space
-    (and ``normals`` (S, N, 3) where the prim has vertex or faceVarying normals).
+    (and ``normals`` (S, N, 3) where the prim has vertex or faceVarying normals);
+    ``transforms``: per rigidly skinned prim that is not point-based, its new
+    local transform (S, 4, 4), column-vector.
 
     ``animation`` carries the source's timing and metadata (and its path,
     which the overlay sublayers); ``roots`` are the SkelRoot paths whose
@@ -47,6 +49,7 @@ class SkinBake:
     times: np.ndarray
     points: dict = field(default_factory=dict)
     normals: dict = field(default_factory=dict)
+    transforms: dict = field(default_factory=dict)
     skinning: dict = field(default_factory=dict)
     roots: list = field(default_factory=list)
 
@@ -161,12 +164,20 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
                 kind = prim.skinning if skinning == "source" else skinning
                 rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
                 skel_pts = _BLEND[kind](rest, prim.joint_indices, prim.weights, matrices, block=block)
+                bake.skinning[prim.path] = kind
+                if prim.rigid:  # the skinned frame is the new transform, in the parent's space
+                    frame = np.zeros((len(times), 4, 4))
+                    frame[:, :3, :3] = np.swapaxes(skel_pts[:, 1:] - skel_pts[:, :1], 1, 2)
+                    frame[:, :3, 3] = skel_pts[:, 0]
+                    frame[:, 3, 3] = 1.0
+                    bake.transforms[prim.path] = gprim_from_skel(stage, rig.skeleton, prim.path, times,
+                                                                 parent=True) @ frame
+                    continue
                 to_gprim = gprim_from_skel(stage, rig.skeleton, prim.path, times)
                 bake.points[prim.path] = np.einsum("sij,svj->svi", to_gprim[:, :3, :3], skel_pts) + to_gprim[:, None, :3, 3]
-                bake.skinning[prim.path] = kind
                 if prim.normals is not None:
                     bake.normals[prim.path] = _skin_normals(prim, kind, matrices, to_gprim, block)
-    bake.roots = sorted({str(_skel_root(stage, p)) for p in bake.points} - {"None"})
+    bake.roots = sorted({str(_skel_root(stage, p)) for p in (*bake.points, *bake.transforms)} - {"None"})
     return bake
 
 

@@ -46,7 +46,11 @@ class SkinnedPrim:
     normals (N, 3) rest normals or None, normal_points (N,) the point each
     normal belongs to (``vertex`` normals: the identity; ``faceVarying``:
     ``faceVertexIndices``); normals_skipped : authored normals of another
-    interpolation (not deformed, reported).
+    interpolation (not deformed, reported).  ``rigid``: a prim that is not
+    point-based (a Sphere, a Cube…, necessarily bound with constant
+    influences): ``points`` is then its frame — the origin and the tips of
+    its unit axes — whose skinned images give its new transform, as UsdSkel
+    skins such prims.
     """
 
     path: str
@@ -58,6 +62,7 @@ class SkinnedPrim:
     normals: np.ndarray | None = None
     normal_points: np.ndarray | None = None
     normals_skipped: str | None = None
+    rigid: bool = False
 
 
 @dataclass
@@ -85,14 +90,16 @@ class Rig:
 def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
     prim = query.GetPrim()
     path = str(prim.GetPath())
-    if not prim.IsA(UsdGeom.PointBased):
-        warn(f"a skinned {prim.GetTypeName()} is not point-based; its transform is not baked (only points are)",
-             file=file, track=path)
+    rigid = not prim.IsA(UsdGeom.PointBased)
+    if rigid and not prim.IsA(UsdGeom.Xformable):
+        warn(f"a skinned {prim.GetTypeName()} is neither point-based nor xformable; not baked", file=file, track=path)
         return None
     if query.HasBlendShapes():
         warn("blend shapes are not applied (only joint skinning)", file=file, track=path)
-    pts_attr = UsdGeom.PointBased(prim).GetPointsAttr()
-    rest = pts_attr.Get(Usd.TimeCode.EarliestTime())
+    if rigid:
+        rest = np.vstack([np.zeros(3), np.eye(3)])  # the frame: origin, then the unit axes' tips
+    else:
+        rest = UsdGeom.PointBased(prim).GetPointsAttr().Get(Usd.TimeCode.EarliestTime())
     if rest is None or len(rest) == 0:
         warn("no points to skin", file=file, track=path)
         return None
@@ -125,7 +132,8 @@ def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
                            file=file, track=path)
     return SkinnedPrim(path=path, points=points, joint_indices=idx, weights=weights,
                        geom_bind=_column(query.GetGeomBindTransform(Usd.TimeCode.EarliestTime()))[0],
-                       skinning=SKINNING_TOKENS[method], **_normals(prim, len(points)))
+                       skinning=SKINNING_TOKENS[method], rigid=rigid,
+                       **({} if rigid else _normals(prim, len(points))))
 
 
 def _normals(prim, n_points: int) -> dict:
@@ -204,10 +212,12 @@ def skel_space(rig: Rig, local: np.ndarray) -> np.ndarray:
     return out
 
 
-def gprim_from_skel(stage: Usd.Stage, skeleton: str, prim: str, times) -> np.ndarray:
+def gprim_from_skel(stage: Usd.Stage, skeleton: str, prim: str, times, *, parent: bool = False) -> np.ndarray:
     """``gprimLocalToWorld⁻¹ · skelLocalToWorld`` (S, 4, 4) at ``times``, as UsdGeom composes them.
 
-    Evaluated once when neither prim's transform can vary over time.
+    ``parent=True``: ``gprimParentToWorld⁻¹ · skelLocalToWorld`` instead (the
+    space of a rigid prim's new local transform).  Evaluated once when
+    neither prim's transform can vary over time.
     """
     skel_prim, gprim = stage.GetPrimAtPath(skeleton), stage.GetPrimAtPath(prim)
     varying = any(_might_vary(p) for p in (skel_prim, gprim))
@@ -215,8 +225,8 @@ def gprim_from_skel(stage: Usd.Stage, skeleton: str, prim: str, times) -> np.nda
     mats = []
     for t in at:
         cache = UsdGeom.XformCache(Usd.TimeCode(float(t)))
-        mats.append(np.linalg.solve(_column(cache.GetLocalToWorldTransform(gprim))[0],
-                                    _column(cache.GetLocalToWorldTransform(skel_prim))[0]))
+        space = cache.GetParentToWorldTransform(gprim) if parent else cache.GetLocalToWorldTransform(gprim)
+        mats.append(np.linalg.solve(_column(space)[0], _column(cache.GetLocalToWorldTransform(skel_prim))[0]))
     out = np.array(mats).reshape(-1, 4, 4)
     return out if varying else np.broadcast_to(out, (len(times), 4, 4))
 

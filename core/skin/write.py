@@ -3,7 +3,8 @@
 The layer sublayers the input and authors, on each baked prim,
 ``point3f[] points.timeSamples`` (float, as the schema types them), the
 skinned ``normal3f[] normals.timeSamples`` where it has vertex or
-faceVarying normals, and, for
+faceVarying normals, ``matrix4d xformOp:transform.timeSamples`` (and a new
+``xformOpOrder``) on a rigidly skinned prim that is not point-based, and, for
 boundables, ``float3[] extent.timeSamples`` (min and max of the baked
 points), through keybake's shared ``.usda`` emitter
 (:func:`keybake.formats.usd.text.time_samples`).  Each SkelRoot whose prims
@@ -56,6 +57,11 @@ def _bodies(bake: SkinBake, stage) -> dict:
         if stage is None or UsdGeom.Boundable(stage.GetPrimAtPath(path)):
             extent = np.stack([pts.min(axis=1), pts.max(axis=1)], axis=1).astype(np.float32)
             text += time_samples("float3[]", "extent", bake.times, extent, "\0", "float")
+        kind, before = out.get(path, ("", ""))
+        out[path] = (kind, before + text)
+    for path, local in bake.transforms.items():  # the prim's whole local transform: its op order replaced
+        text = time_samples("matrix4d", "xformOp:transform", bake.times, np.swapaxes(local, 1, 2), "\0", "double")
+        text += '\0uniform token[] xformOpOrder = ["xformOp:transform"]\n'
         kind, before = out.get(path, ("", ""))
         out[path] = (kind, before + text)
     return out
