@@ -1,6 +1,9 @@
 """``keybake skin``: bake the skinned meshes of a USD stage to point caches (:mod:`keybake.skin`)."""
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import click
 
 import keybake
@@ -53,9 +56,25 @@ def command(input_path, output, skinning, block, method, **kw):
     with session(**kw) as s:
         check_skin_output(output)  # fail before a long bake, not after it
         sampling = {k: kw[k] for k in SAMPLING}
-        bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, **sampling)
+        with _bar(s) as progress:
+            bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, progress=progress,
+                                 **sampling)
         save_skin(bake, output)
         s.progress(f"keybake: skinned {len(bake.points)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
+
+
+@contextlib.contextmanager
+def _bar(s):
+    """A progress bar on stderr when it is a terminal (and not --quiet), else nothing."""
+    if s.quiet or not sys.stderr.isatty():
+        yield None
+        return
+    with click.progressbar(length=1, label="skinning", file=sys.stderr) as bar:
+        def update(done, total):
+            bar.length = total
+            bar.update(done - bar.pos)
+
+        yield update
 
 
 for _param in command.params:  # the shared --method, widened to "source" for the joints

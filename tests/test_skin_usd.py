@@ -256,3 +256,11 @@ def assert_normals_equal(ours, oracle, bake, paths, times, atol=1e-5):
         assert set(times) <= set(got.GetTimeSamples())
         for t in times:
             np.testing.assert_allclose(np.array(got.Get(t)), np.array(expected.Get(t)), atol=atol, err_msg=(path, t))
+
+
+def test_progress_reports_every_pair_once_and_ends_complete():
+    calls = []
+    bake = bake_skinning(fixture("tube.usda"), method="slerp", fps=48, progress=lambda d, t: calls.append((d, t)))
+    total = len(bake.times) * (sum(p.shape[1] for p in bake.points.values()) + 4 * len(bake.transforms))
+    assert calls[-1] == (total, total)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)

@@ -111,7 +111,7 @@ def _skin_normals(prim, kind: str, matrices, to_gprim, block: int) -> np.ndarray
 
 
 def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", block: int = DEFAULT_BLOCK,
-                  label: str | None = None, **sampling) -> SkinBake:
+                  label: str | None = None, progress=None, **sampling) -> SkinBake:
     """Deform every skinned point-based prim of a USD stage at the sample times.
 
     Parameters
@@ -126,6 +126,9 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
         The blend; ``source`` honours each prim's ``primvars:skel:skinningMethod``.
     block : int
         (sample, vertex) pairs per block of the blend.
+    progress : callable, optional
+        Called as ``progress(done, total)`` in (sample × point) pairs after
+        each prim (the command line draws a bar from it on a terminal).
     **sampling
         ``fps``, ``step``, ``times``, ``start``, ``end``, ``keep_keys``,
         ``extrapolate``, ``max_samples``: as for :func:`keybake.resample`.
@@ -153,6 +156,8 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
     except KeybakeError as err:
         raise err.with_context(file=file)
     bake = SkinBake(animation=animation, times=times)
+    total = len(times) * sum(len(p.points) for r in rigs for p in r.prims)
+    done = 0
     with captured_diagnostics():
         for rig in rigs:
             local = _locals_from_usdskel(rig, times) if method == "source" else _locals_from_tracks(rig, joints, len(times))
@@ -165,6 +170,9 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
                 rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
                 skel_pts = _BLEND[kind](rest, prim.joint_indices, prim.weights, matrices, block=block)
                 bake.skinning[prim.path] = kind
+                done += len(times) * len(prim.points)
+                if progress is not None:
+                    progress(done, total)
                 if prim.rigid:  # the skinned frame is the new transform, in the parent's space
                     frame = np.zeros((len(times), 4, 4))
                     frame[:, :3, :3] = np.swapaxes(skel_pts[:, 1:] - skel_pts[:, :1], 1, 2)
