@@ -98,6 +98,9 @@ def world_matrices(animation: Animation) -> np.ndarray:
             raise KeybakeError("expected every track sampled at the same times (resample first), got different ones",
                                track=t.label)
     stage = _usd_source(animation)
+    if stage is None and any(str(t.source).startswith("usd:") for t in tracks):
+        warn("the USD source file is not known (stdin?): world transforms compose the parent tracks only, "
+             "not the static ancestors between them")
     local = np.stack([matrix_from_trs(t.translation, t.rotation, t.scale) for t in tracks])
     index = {t.name: j for j, t in enumerate(tracks) if t.joint is None}
     out = np.empty_like(local)

@@ -124,3 +124,9 @@ def test_a_missing_parent_is_named():
     bad = Animation(tracks=[Track(name="hand", times=[0.0], parent="ghost")])
     with pytest.raises(keybake.KeybakeError, match="ghost"):
         world_matrices(bad)
+
+
+def test_usd_tracks_without_their_file_warn_that_static_ancestors_are_unknown():
+    anim = keybake.load(WORLD).replace(source_path=None)
+    with pytest.warns(keybake.KeybakeWarning, match="static ancestors"):
+        world_matrices(keybake.resample(anim, fps=24))
