@@ -136,3 +136,26 @@ def test_bad_inputs_are_named(bad, what):
     args.update(bad)
     with pytest.raises(KeybakeError, match=__import__("re").escape(what)):
         skin.lbs(args["points"], args["idx"], args["w"], args["m"])
+
+
+def test_dqs_blends_the_short_way_between_antipodal_quaternions():
+    """170° and 190° (= −170°) about z: their quaternions (w ≥ 0 both) have a negative dot product.
+
+    Flipped onto the pivot's hemisphere, the half-half blend is the 180°
+    turn (10° from each); summed as they come it would be the identity.
+    Unequal weights: the normalised blend of the aligned quaternions
+    (nlerp, computed here with scipy's), on the short arc.
+    """
+    m = np.tile(np.eye(4), (1, 2, 1, 1))
+    m[0, 0, :3, :3] = Rotation.from_rotvec([0, 0, np.radians(170)]).as_matrix()
+    m[0, 1, :3, :3] = Rotation.from_rotvec([0, 0, np.radians(-170)]).as_matrix()
+    q0 = Rotation.from_matrix(m[0, 0, :3, :3]).as_quat()
+    q1 = Rotation.from_matrix(m[0, 1, :3, :3]).as_quat()
+    q1 = -q1 if np.dot(q0, q1) < 0 else q1
+    for w in ([0.5, 0.5], [0.6, 0.4], [0.4, 0.6], [0.9, 0.1]):
+        out = skin.dqs([[1.0, 0.0, 0.0]], [[0, 1]], [w], m)[0, 0]
+        angle = np.degrees(np.arctan2(out[1], out[0])) % 360
+        expected = Rotation.from_quat(w[0] * q0 + w[1] * q1).apply([1.0, 0.0, 0.0])
+        np.testing.assert_allclose(out, expected, atol=1e-12)
+        assert 170 - 1e-9 <= angle <= 190 + 1e-9  # the short way
+    assert abs(np.degrees(np.arctan2(*skin.dqs([[1.0, 0, 0]], [[0, 1]], [[0.5, 0.5]], m)[0, 0, [1, 0]])) % 360 - 180) < 1e-9
