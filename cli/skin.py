@@ -7,9 +7,11 @@ import sys
 import click
 
 import keybake
+from keybake.formats.atomic import check_destination
 from keybake.methods import METHODS
 from keybake.skin import DEFAULT_BLOCK
 from keybake.skin.bake import SKINNING_CHOICES, bake_skinning
+from keybake.skin.sequence import is_sequence, save_sequence, sequence_paths
 from keybake.skin.write import check_skin_output, save_skin
 
 from .options import MethodType, common_options, sampling_options
@@ -34,7 +36,9 @@ class JointMethodType(MethodType):
 
 @click.command("skin")
 @click.argument("input_path", metavar="INPUT")
-@click.option("-o", "--output", metavar="FILE", required=True, help="Output overlay (.usda, .usdc or .usd).")
+@click.option("-o", "--output", metavar="FILE", required=True,
+              help="Output: a USD overlay (.usda, .usdc, .usd), or a mesh sequence NAME_####.ply|obj|glb|stl "
+                   "(one file per sample, world space).")
 @click.option("--skinning", type=click.Choice(SKINNING_CHOICES), default="source", show_default=True,
               help="Blend: dual-quaternion, linear, or each prim's own primvars:skel:skinningMethod.")
 @click.option("--block", type=int, default=DEFAULT_BLOCK, show_default=True,
@@ -46,20 +50,28 @@ def command(input_path, output, skinning, block, method, **kw):
 
     The joints move between their keys by --method (or, with --method
     source, as UsdSkel plays them); the points are written as time samples
-    in a USD overlay that sublayers INPUT.
+    in a USD overlay that sublayers INPUT, or as a mesh sequence.
 
     \b
     Examples:
       keybake skin character.usda -o baked.usda --fps 60 --method screw
       keybake skin character.usda -o baked.usdc --skinning dqs --step 0.5
+      keybake skin character.usda -o frames/body_####.ply --fps 30
     """
     with session(**kw) as s:
-        check_skin_output(output)  # fail before a long bake, not after it
+        sequence = is_sequence(output)
+        if sequence:  # fail before a long bake, not after it
+            check_destination(sequence_paths(output, 1)[0])
+        else:
+            check_skin_output(output)
         sampling = {k: kw[k] for k in SAMPLING}
         with _bar(s) as progress:
             bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, progress=progress,
                                  **sampling)
-        save_skin(bake, output)
+        if sequence:
+            save_sequence(bake, output)
+        else:
+            save_skin(bake, output)
         s.progress(f"keybake: skinned {len(bake.points)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
 
 

@@ -1,0 +1,106 @@
+"""Write a :class:`~keybake.skin.bake.SkinBake` as a mesh sequence, one file per sample, through trimesh.
+
+``OUT_####.ply`` (or ``.obj``, ``.glb``, ``.stl``): the run of ``#`` is
+replaced by the sample's index, zero-padded to the run's length (at least
+enough digits for the last index).  Each file holds every baked ``Mesh`` of
+the stage in **world space** (a mesh sequence has no hierarchy), its
+polygons fan-triangulated.  Prims without faces (curves, points) and prims
+baked as transforms are not in the sequence (reported).  Files are written
+atomically one by one; a failure leaves the files already written.
+"""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from ..errors import KeybakeError, warn
+from ..formats.atomic import atomic_output, check_destination
+
+__all__ = ["SEQUENCE_EXTENSIONS", "is_sequence", "sequence_paths", "save_sequence"]
+
+SEQUENCE_EXTENSIONS = (".ply", ".obj", ".glb", ".stl")
+_RUN = re.compile(r"#+")
+
+
+def is_sequence(path) -> bool:
+    """True for an output like ``frames/body_####.ply`` (a mesh-sequence extension and a run of ``#``)."""
+    path = str(path)
+    return os.path.splitext(path)[1].lower() in SEQUENCE_EXTENSIONS and bool(_RUN.search(os.path.basename(path)))
+
+
+def sequence_paths(pattern: str, count: int) -> list:
+    """The ``count`` file names of ``pattern`` (its last run of ``#`` replaced by 0, 1, …)."""
+    folder, name = os.path.split(str(pattern))
+    runs = list(_RUN.finditer(name))
+    if os.path.splitext(name)[1].lower() not in SEQUENCE_EXTENSIONS or not runs:
+        raise KeybakeError(f"expected a mesh-sequence name like body_####.ply ({', '.join(SEQUENCE_EXTENSIONS)}), "
+                           f"got {name!r}", file=str(pattern))
+    run = runs[-1]
+    width = max(len(run.group()), len(str(max(count - 1, 0))))
+    return [os.path.join(folder, f"{name[:run.start()]}{i:0{width}d}{name[run.end():]}") for i in range(count)]
+
+
+def _faces(prim) -> np.ndarray | None:
+    """Fan triangles (F, 3) of a Mesh's polygons, or None for a prim without faces."""
+    from pxr import UsdGeom
+
+    if not prim.IsA(UsdGeom.Mesh):
+        return None
+    mesh = UsdGeom.Mesh(prim)
+    counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.intp)
+    indices = np.array(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.intp)
+    if counts.sum() != len(indices):
+        raise KeybakeError(f"faceVertexCounts: expected counts adding up to the {len(indices)} faceVertexIndices, "
+                           f"got {int(counts.sum())}", track=str(prim.GetPath()))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    # polygon with n corners: triangles (0, k, k + 1) for k = 1 … n − 2, all polygons at once
+    tri = np.maximum(counts - 2, 0)
+    poly = np.repeat(np.arange(len(counts)), tri)
+    k = np.arange(tri.sum()) - np.repeat(np.cumsum(tri) - tri, tri) + 1
+    first = starts[poly]
+    return np.stack([indices[first], indices[first + k], indices[first + k + 1]], axis=1)
+
+
+def _world(stage, path: str, local: np.ndarray, times) -> np.ndarray:
+    """(S, V, 3) points of ``path`` from its own space to world space, as OpenUSD composes the prim."""
+    from pxr import Usd, UsdGeom
+
+    prim = stage.GetPrimAtPath(path)
+    out = np.empty_like(local)
+    for i, t in enumerate(times):  # one C++ call per sample: the stage's own composition
+        m = np.array(UsdGeom.XformCache(Usd.TimeCode(float(t))).GetLocalToWorldTransform(prim))
+        out[i] = local[i] @ m[:3, :3] + m[3, :3]
+    return out
+
+
+def save_sequence(bake, pattern) -> list:
+    """Write one mesh file per sample; returns the paths written."""
+    import trimesh
+
+    from ..formats.usd.diagnostics import open_stage
+
+    source = bake.animation.source_path
+    stage = open_stage(source, source)
+    paths = sequence_paths(pattern, len(bake.times))
+    check_destination(paths[0])
+    meshes = []
+    for path, points in bake.points.items():
+        faces = _faces(stage.GetPrimAtPath(path))
+        if faces is None:
+            warn("not a Mesh (no faces): left out of the mesh sequence", file=str(pattern), track=path)
+            continue
+        meshes.append((_world(stage, path, points, bake.times), faces))
+    for path in bake.transforms:
+        warn("baked as a transform, not points: left out of the mesh sequence", file=str(pattern), track=path)
+    if not meshes:
+        raise KeybakeError("expected at least one skinned Mesh for a mesh sequence, got none", file=str(pattern))
+    offsets = np.cumsum([0] + [len(p[0]) for p, _ in meshes])
+    faces = np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
+    for i, target in enumerate(paths):
+        vertices = np.concatenate([p[i] for p, _ in meshes])
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+        with atomic_output(target) as tmp:
+            mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
+    return paths
