@@ -1,8 +1,8 @@
 """``keybake skin IN -o NAME_####.ply|obj|glb``: one mesh file per sample, world space, read back with trimesh.
 
 Oracle: the world positions of ``UsdSkel.BakeSkinning``'s points (on a copy
-of the stage) at the same times; faces: the Mesh's own polygons, checked by
-the triangles' corners being polygon corners.
+of the stage) at the same times; faces: two triangles per quad of the
+Meshes' own polygons.
 """
 from __future__ import annotations
 
