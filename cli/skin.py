@@ -9,10 +9,8 @@ import click
 import keybake
 from keybake.formats.atomic import check_destination
 from keybake.methods import METHODS
-from keybake.skin import DEFAULT_BLOCK
-from keybake.skin.bake import SKINNING_CHOICES, bake_skinning
-from keybake.skin.sequence import is_sequence, save_sequence, sequence_paths
-from keybake.skin.write import check_skin_output, save_skin
+from keybake.skin import DEFAULT_BLOCK, SKINNING_CHOICES
+from keybake.skin.sequence import is_sequence, sequence_paths
 
 from .options import MethodType, common_options, sampling_options
 from .session import session
@@ -58,6 +56,10 @@ def command(input_path, output, skinning, block, method, **kw):
       keybake skin character.usda -o baked.usdc --skinning dqs --step 0.5
       keybake skin character.usda -o frames/body_####.ply --fps 30
     """
+    from keybake.skin.bake import bake_skinning  # OpenUSD is imported when a stage is skinned, not for --help
+    from keybake.skin.sequence import save_sequence
+    from keybake.skin.write import check_skin_output, save_skin
+
     with session(**kw) as s:
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it

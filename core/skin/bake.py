@@ -24,12 +24,12 @@ from ..formats.usd.read import read_usd
 from ..matrix import matrix_from_trs
 from ..model import Animation
 from ..resample import resample
+from . import SKINNING_CHOICES
 from .blend import DEFAULT_BLOCK, dqs, lbs
 from .usd import find_rigs, gprim_from_skel, skel_space
 
 __all__ = ["bake_skinning", "SkinBake", "SKINNING_CHOICES"]
 
-SKINNING_CHOICES = ("source", "dqs", "lbs")
 _BLEND = {"lbs": lbs, "dqs": dqs}
 
 
