@@ -47,7 +47,8 @@ def test_usd_is_registered_once_with_its_declared_options():
     assert FORMATS["usd"] is FORMAT and format_for("x.usdz") is FORMAT and format_for("x.json").name == "json"
     declared = {o.name: (o.default, o.choices) for o in FORMAT.writer_options}
     assert declared == {"usd_layout": ("overlay", USD_LAYOUTS), "usd_ops": ("trs", USD_OPS),
-                        "precision": ("double", PRECISIONS)}
+                        "precision": ("source", PRECISIONS), "sparse": (False, None),
+                        "constant_tol": (1e-12, None)}
     params = inspect.signature(write_usd).parameters
     keyword = {n: p.default for n, p in params.items() if p.kind is p.KEYWORD_ONLY and n != "final_path"}
     assert keyword == {n: d for n, (d, _) in declared.items()}

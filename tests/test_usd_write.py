@@ -123,7 +123,7 @@ def test_fresh_op_order_hides_old_ops_and_avoids_type_clashes(tmp_path):
 
 def test_euler_ops_write_authored_order_and_multi_turn_angles(tmp_path):
     anim = read_usd(fx("euler.usda"))
-    out = write(anim, tmp_path / "e.usda", usd_ops="euler")
+    out = write(anim, tmp_path / "e.usda", usd_ops="euler", precision="double")  # "source" keeps float names
     stage = Usd.Stage.Open(out)
     spin = stage.GetPrimAtPath("/World/Spin")
     assert list(spin.GetAttribute("xformOpOrder").Get()) == ["xformOp:translate", "xformOp:rotateZYX", "xformOp:scale"]

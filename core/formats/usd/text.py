@@ -13,6 +13,9 @@ that output into ``timeSamples`` blocks with a handful of C-level ``split`` /
         1.0: (1.5,-2.0,0.3),
     }
 
+:func:`default_value` writes one value as the attribute's default
+(``double3 xformOp:scale = (1,1,1)``) from the same cells.
+
 One emitter serves every value this package writes: scalars (``double``),
 tuples (``double3``, ``quatd`` w first, as ``.usda`` writes it), matrices
 (``matrix4d``, rows as written) and arrays of tuples (``float3[]``,
@@ -29,7 +32,7 @@ import orjson
 
 from ...errors import KeybakeError
 
-__all__ = ["format_doubles", "time_samples", "PRECISION_DTYPES"]
+__all__ = ["format_doubles", "time_samples", "default_value", "PRECISION_DTYPES"]
 
 _OPT = orjson.OPT_SERIALIZE_NUMPY
 _PREFIX_CACHE: dict = {}
@@ -140,3 +143,11 @@ def time_samples(type_name: str, name: str, times, values, indent: str = "", pre
     parts[0::2] = seps
     parts[1::2] = cells
     return (head + b"".join(parts) + tail).decode()
+
+
+def default_value(type_name: str, name: str, value, indent: str = "", precision: str = "double") -> str:
+    """``type name = value`` text: one value (a sample row of :func:`time_samples`) as the default."""
+    values = _rounded(np.asarray(value)[None], precision)
+    array = type_name.endswith("[]")
+    cells, open_, close = _cells(values, array)
+    return f"{indent}{type_name} {name} = " + (open_ + cells[0] + close).decode() + "\n"

@@ -13,86 +13,62 @@ Matrices: keybake is column-vector, ``GfMatrix4d`` is row-vector.
 from __future__ import annotations
 
 import os
+import tempfile
 
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
 
 from ...errors import KeybakeError
-from ...euler import euler_from_quat
-from ...matrix import matrix_from_trs
 from ...model import Animation, Track
 from . import PRECISIONS, USD_EXTENSIONS, USD_LAYOUTS, USD_OPS, USD_WRITE_EXTENSIONS
+from .anchor import asset_text, same_file, sublayer_path
 from .diagnostics import captured_diagnostics, open_stage, tf_messages
-from .read import AXIS_SLOT
-from .text import time_samples
+from .names import group_tracks, usda_string
+from .ops import OP_SUFFIX, Op, xform_ops
+from .text import default_value, time_samples
+from .values import first_unwritable, is_constant, refusal
 
-__all__ = ["write_usd", "OP_SUFFIX"]
+__all__ = ["write_usd", "dumps_usd", "OP_SUFFIX"]
 
-#: Suffix for our ops where the source has an attribute of the same name and
-#: another type (USD would warn about, and validators flag, the mismatch).
-OP_SUFFIX = "keybake"
-
-#: Op value types by precision (a ``transform`` is always ``matrix4d``).
-_TYPES = {
-    "double": dict(vec="double3", quat="quatd", scalar="double"),
-    "float": dict(vec="float3", quat="quatf", scalar="float"),
-}
+#: SkelAnimation arrays: the schema's fixed types.
+_SKEL_CHANNELS = (("translations", "float3[]", "float", "translation"),
+                  ("rotations", "quatf[]", "float", "rotation"),
+                  ("scales", "half3[]", "half", "scale"))
 
 
-def _op_name(base: str, type_name: str, src_prim) -> str:
-    """``base``, or ``base:keybake`` if the source already has ``base`` with another type."""
-    if src_prim is not None:
-        attr = src_prim.GetAttribute(base)
-        if attr and attr.GetTypeName() and str(attr.GetTypeName()) != type_name:
-            return f"{base}:{OP_SUFFIX}"
-    return base
+def _op_text(op: Op, times, indent: str, single_sample: bool) -> str:
+    if single_sample:
+        return time_samples(op.type_name, op.name, times[:1], op.values[:1], indent, op.precision)
+    if op.constant:
+        return default_value(op.type_name, op.name, op.values[0], indent, op.precision)
+    return time_samples(op.type_name, op.name, times, op.values, indent, op.precision)
 
 
-def _euler_angles(track: Track):
-    """(degrees (n, 3), order) for ``--usd-ops euler``: authored angles if any, else derived and unwrapped."""
-    if track.euler is not None:
-        return np.asarray(track.euler), track.euler_order
-    deg = euler_from_quat(track.rotation, "XYZ")
-    return np.unwrap(deg, period=360.0, axis=0), "XYZ"
+def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, sparse: bool, tol: float) -> str:
+    """The ops plus a fresh ``xformOpOrder`` for one prim track.
 
-
-def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str) -> str:
-    """Time-sampled ops plus a fresh ``xformOpOrder`` for one prim track."""
-    ty, times = _TYPES[precision], track.times
-    parts, order = [], []
-
-    def add(base, type_name, values, value_precision=precision):
-        name = _op_name(base, type_name, src_prim)
-        parts.append(time_samples(type_name, name, times, values, indent, value_precision))
-        order.append(name)
-
-    if ops == "matrix":
-        m = matrix_from_trs(track.translation, track.rotation, track.scale)
-        add("xformOp:transform", "matrix4d", np.swapaxes(m, 1, 2), "double")  # row-vector
-    else:
-        add("xformOp:translate", ty["vec"], track.translation)
-        if ops == "trs":
-            add("xformOp:orient", ty["quat"], track.rotation)
-        else:
-            deg, eorder = _euler_angles(track)
-            if eorder in AXIS_SLOT:
-                add(f"xformOp:rotate{eorder}", ty["scalar"], deg[:, AXIS_SLOT[eorder]])
-            else:
-                add(f"xformOp:rotate{eorder}", ty["vec"], deg)
-        add("xformOp:scale", ty["vec"], track.scale)
-    if src_prim is not None and UsdGeom.Xformable(src_prim) and UsdGeom.Xformable(src_prim).GetResetXformStack():
-        order.insert(0, "!resetXformStack!")  # keep the source's decision to ignore the parent
-    op_list = ", ".join(f'"{n}"' for n in order)
-    parts.append(f"{indent}uniform token[] xformOpOrder = [{op_list}]\n")
+    Sparse: a constant op is written as its default; when every op of the
+    prim is constant, each is one time sample at the first time instead, so
+    the prim still reads back as a (one-key) track.
+    """
+    plan, reset = xform_ops(track, ops, precision, src_prim, sparse=sparse, tol=tol)
+    single = sparse and bool(plan) and all(op.constant for op in plan)
+    parts = [_op_text(op, track.times, indent, single) for op in plan]
+    order = (["!resetXformStack!"] if reset else []) + [op.name for op in plan]  # keep the source's reset
+    parts.append(f"{indent}uniform token[] xformOpOrder = [{', '.join(usda_string(n) for n in order)}]\n")
     return "".join(parts)
 
 
-def _skel_body(tracks: list, src_prim, indent: str, label: str) -> str:
-    """Time-sampled ``translations`` / ``rotations`` / ``scales`` for one SkelAnimation."""
+def _skel_body(tracks: list, src_prim, indent: str, sparse: bool, tol: float) -> str:
+    """``joints`` and ``translations`` / ``rotations`` / ``scales`` of one SkelAnimation.
+
+    The schema fixes the types (float3[], quatf[], half3[]): a value they
+    cannot hold is refused, naming the joint's track, the time and the value.
+    """
     joints = [t.joint for t in tracks]
     if src_prim is not None:
         src_joints = [str(j) for j in (UsdSkel.Animation(src_prim).GetJointsAttr().Get() or [])]
-        if set(src_joints) == set(joints):
+        if len(src_joints) == len(joints) and set(src_joints) == set(joints):
             by_joint = {t.joint: t for t in tracks}
             tracks = [by_joint[j] for j in src_joints]
             joints = src_joints
@@ -101,32 +77,23 @@ def _skel_body(tracks: list, src_prim, indent: str, label: str) -> str:
         if t.times.shape != times.shape or np.any(t.times != times):
             raise KeybakeError("expected every joint of a SkelAnimation to share key times, got different ones "
                                "(resample the animation first)", track=t.label)
-    tr = np.stack([t.translation for t in tracks], axis=1)
-    q = np.stack([t.rotation for t in tracks], axis=1)  # (n, J, 4) w first, as usda text wants
-    sc = np.stack([t.scale for t in tracks], axis=1)
-    joint_list = ", ".join(f'"{name}"' for name in joints)
-    return "".join([
-        f"{indent}uniform token[] joints = [{joint_list}]\n",
-        time_samples("float3[]", "translations", times, tr, indent, "float"),
-        time_samples("quatf[]", "rotations", times, q, indent, "float"),
-        time_samples("half3[]", "scales", times, sc, indent, "half"),
-    ])
+    channels = []
+    for name, type_name, p, field in _SKEL_CHANNELS:
+        for t in tracks:  # per joint, vectorised over samples
+            found = first_unwritable(getattr(t, field), p, nonzero=field == "scale")
+            if found is not None:
+                raise refusal(found, track=t.label, channel=field, times=times, precision=p,
+                              widen=f"the SkelAnimation schema fixes {type_name} for {name}")
+        values = np.stack([getattr(t, field) for t in tracks], axis=1)  # (n, J, k); quaternions w first
+        channels.append(Op(name, type_name, p, values, sparse and is_constant(values, tol)))
+    single = sparse and all(op.constant for op in channels)
+    return "".join([f"{indent}uniform token[] joints = [{', '.join(usda_string(j) for j in joints)}]\n"]
+                   + [_op_text(op, times, indent, single) for op in channels])
 
 
 # --------------------------------------------------------------------------
 # writing: layer assembly
 # --------------------------------------------------------------------------
-
-def _check_prim_path(track: Track) -> Sdf.Path:
-    if not Sdf.Path.IsValidPathString(track.name):
-        raise KeybakeError(f"expected a USD prim path like /World/Arm as the track name, got {track.name!r}",
-                           track=track.label)
-    p = Sdf.Path(track.name)
-    if not (p.IsAbsolutePath() and p.IsPrimPath()) or p == Sdf.Path.absoluteRootPath:
-        raise KeybakeError(f"expected an absolute USD prim path like /World/Arm as the track name, got {track.name!r}",
-                           track=track.label)
-    return p
-
 
 class _Node:
     __slots__ = ("name", "children", "body", "kind")
@@ -167,7 +134,7 @@ def _header(animation: Animation, sublayer: str | None, default_prim: str | None
         end = hi if end is None else end
     meta = {}
     if default_prim:
-        meta["defaultPrim"] = f'"{default_prim}"'
+        meta["defaultPrim"] = usda_string(default_prim)
     meta["doc"] = '"Baked by keybake"'
     meta["endTimeCode"] = repr(float(end))
     meta["framesPerSecond"] = repr(float(animation.frames_per_second))
@@ -176,7 +143,7 @@ def _header(animation: Animation, sublayer: str | None, default_prim: str | None
     meta["metersPerUnit"] = repr(float(animation.metadata.get("metersPerUnit", UsdGeom.LinearUnits.centimeters)))
     meta["startTimeCode"] = repr(float(start))
     if sublayer is not None:
-        meta["subLayers"] = f"[\n        @{sublayer}@\n    ]"
+        meta["subLayers"] = f"[\n        {asset_text(sublayer)}\n    ]"
     meta["timeCodesPerSecond"] = repr(float(animation.time_codes_per_second))
     up = str(animation.metadata.get("upAxis", UsdGeom.GetFallbackUpAxis()))
     if up not in ("Y", "Z"):
@@ -194,21 +161,19 @@ def _source_stage(animation: Animation):
     return open_stage(str(src), str(src))
 
 
-def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str, sublayer: str | None) -> str:
-    entries, skel = [], {}
-    for track in animation.tracks:
-        path = _check_prim_path(track)
-        if track.joint is not None:
-            skel.setdefault(path, []).append(track)
-            continue
-        src_prim = src.GetPrimAtPath(path) if src is not None else None
-        src_prim = src_prim if src_prim and src_prim.IsValid() else None
-        # "\0" stands for the prim's indentation, known only when the tree is emitted.
-        entries.append((path, _xform_body(track, ops, precision, src_prim, "\0"), "Xform"))
-    for path, tracks in skel.items():
-        src_prim = src.GetPrimAtPath(path) if src is not None else None
-        src_prim = src_prim if src_prim and src_prim.IsValid() else None
-        entries.append((path, _skel_body(tracks, src_prim, "\0", str(path)), "SkelAnimation"))
+def _src_prim(src, path):
+    prim = src.GetPrimAtPath(path) if src is not None else None
+    return prim if prim and prim.IsValid() else None
+
+
+def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str, sublayer: str | None,
+                sparse: bool, tol: float) -> str:
+    xforms, skels = group_tracks(animation.tracks)  # every name checked before any text is made
+    # "\0" stands for the prim's indentation, known only when the tree is emitted.
+    entries = [(path, _xform_body(track, ops, precision, _src_prim(src, path), "\0", sparse, tol), "Xform")
+               for path, track in xforms.items()]
+    entries += [(path, _skel_body(tracks, _src_prim(src, path), "\0", sparse, tol), "SkelAnimation")
+                for path, tracks in skels.items()]
     root = _tree(entries)
     default_prim = None
     if src is not None and src.GetRootLayer().defaultPrim:
@@ -218,13 +183,6 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
     out = [_header(animation, sublayer, default_prim)]
     _emit(root, "", src, layout, 0, out)
     return "".join(out)
-
-
-def _asset_path(target: str, folder: str) -> str:
-    rel = os.path.relpath(os.path.abspath(target), os.path.abspath(folder)).replace(os.sep, "/")
-    if "@" in rel:
-        raise KeybakeError(f"expected a sublayer path without '@', got {rel!r}")
-    return rel if rel.startswith(".") else "./" + rel
 
 
 def _import_text(text: str, file: str) -> Sdf.Layer:
@@ -239,58 +197,99 @@ def _import_text(text: str, file: str) -> Sdf.Layer:
     return layer
 
 
+def _check_options(usd_layout, usd_ops, precision, constant_tol) -> None:
+    for value, allowed, flag in ((usd_layout, USD_LAYOUTS, "usd-layout"), (usd_ops, USD_OPS, "usd-ops"),
+                                 (precision, PRECISIONS, "precision")):
+        if value not in allowed:
+            raise KeybakeError(f"--{flag}: expected one of {', '.join(allowed)}, got {value!r}")
+    if not (isinstance(constant_tol, (int, float)) and np.isfinite(constant_tol) and constant_tol >= 0):
+        raise KeybakeError(f"expected a finite number >= 0, got {constant_tol!r}", param="constant_tol")
+
+
+def _refuse_source_layers(src, final: str, layout: str, file: str) -> None:
+    """Refuse an overlay or delta written over a layer the input is made of."""
+    root = src.GetRootLayer()
+    for layer in src.GetUsedLayers():
+        if layer.anonymous or not layer.realPath or not same_file(layer.realPath, final):
+            continue
+        what = ("an overlay would sublayer itself" if layout == "overlay"
+                else "a delta holds only the baked overs and would replace the scene with them")
+        which = "the output is the input" if layer == root else f"the output is a layer of the input ({layer.realPath})"
+        raise KeybakeError(f"{which}: {what}; expected another output path (or --usd-layout flatten to replace "
+                           "the input with the whole baked scene)", file=file)
+
+
 def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "overlay", usd_ops: str = "trs",
-              precision: str = "double") -> None:
+              precision: str = "source", sparse: bool = False, constant_tol: float = 1e-12) -> None:
     """Write baked tracks as a USD layer.
+
+    Everything is checked before the file is written: track names as prim
+    paths and name collisions (:mod:`.names`), values against their types
+    (:mod:`.values`, :mod:`.ops`), the output against the input's layers.
 
     Parameters
     ----------
     animation : Animation
     tmp_path : str
         Where to write (same extension as ``final_path``; renamed later).
-    final_path : str
-        The eventual output; an overlay's sublayer path is relative to its folder.
+    final_path : str or None
+        The eventual output as the user named it; an overlay's sublayer path
+        is anchored to where it really lands (:mod:`.anchor`).  None (or
+        ``"-"``) for standard output: the sublayer path is then absolute.
     usd_layout : {"overlay", "flatten", "delta"}
         ``overlay`` sublayers ``animation.source_path`` and authors ``over``
-        specs; ``flatten`` composes that and flattens it into one layer;
-        ``delta`` writes the overs and metadata only.  Without a USD source,
-        overlay and flatten author ``def Xform`` prims (no sublayer).
+        specs; ``flatten`` composes that (the bake as the strongest layer
+        over the input's) and flattens it into one layer; ``delta`` writes
+        the overs and metadata only.  Without a USD source, overlay and
+        flatten author ``def Xform`` prims (no sublayer).  An overlay or
+        delta is refused when the output is a layer of the input.
     usd_ops : {"trs", "matrix", "euler"}
-    precision : {"double", "float"}
-        Value type of translate / orient / rotate / scale ops (a
-        ``transform`` is always ``matrix4d``; SkelAnimation arrays always use
-        the schema's float3 / quatf / half3).
+    precision : {"source", "double", "float"}
+        Value types of the ops (:mod:`.ops`): ``source`` keeps each source
+        op's type (widened to double where a value does not fit); SkelAnimation
+        arrays always use the schema's float3 / quatf / half3.
+    sparse : bool
+        Write a channel constant over the bake once (a default value, which
+        overrides the input's time samples) and leave out identity ops the
+        source prim does not have.
+    constant_tol : float
+        A channel is constant when ``|v_i - v_0| <= constant_tol * max(|v_0|, 1)``
+        for every component of every sample.
     """
-    file = str(final_path)
-    for value, allowed, flag in ((usd_layout, USD_LAYOUTS, "usd-layout"), (usd_ops, USD_OPS, "usd-ops"),
-                                 (precision, PRECISIONS, "precision")):
-        if value not in allowed:
-            raise KeybakeError(f"--{flag}: expected one of {', '.join(allowed)}, got {value!r}")
+    to_stdout = final_path is None or str(final_path) == "-"
+    file = "-" if to_stdout else str(final_path)
+    _check_options(usd_layout, usd_ops, precision, constant_tol)
     ext = os.path.splitext(str(tmp_path))[1].lower()
     if ext not in USD_WRITE_EXTENSIONS:
         raise KeybakeError(f"cannot write {ext or 'files without an extension'}; expected .usda, .usdc or .usd "
                            "(.usdz is read-only)", file=file)
     src = _source_stage(animation)  # delta uses it too: op types, resetXformStack, joint order
+    if src is not None and usd_layout in ("overlay", "delta") and not to_stdout:
+        _refuse_source_layers(src, file, usd_layout, file)
+    sublayer = None
     if src is not None and usd_layout == "overlay":
-        if os.path.realpath(file) == os.path.realpath(animation.source_path):
-            raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another "
-                               "output path (or --usd-layout flatten to replace the input)", file=file)
-        sublayer = _asset_path(animation.source_path, os.path.dirname(os.path.abspath(file)))
-    elif src is not None and usd_layout == "flatten":
-        sublayer = os.path.abspath(animation.source_path).replace(os.sep, "/")
-    else:
-        sublayer = None
-    text = _layer_text(animation, src, usd_layout, usd_ops, precision, sublayer)
+        sublayer = sublayer_path(animation.source_path, None if to_stdout else file, file)
+    text = _layer_text(animation, src, usd_layout, usd_ops, precision, sublayer, sparse, constant_tol)
     if usd_layout == "flatten" and src is not None:
-        layer = _import_text(text, file)
+        # the bake as the session layer: the strongest opinion, and no asset path to spell
+        session = _import_text(text, file)
         with captured_diagnostics():
-            flat = Usd.Stage.Open(layer).Flatten()
+            flat = Usd.Stage.Open(src.GetRootLayer(), session).Flatten()
         _export(flat, str(tmp_path), file)
     elif ext == ".usda":
         with open(tmp_path, "w", encoding="utf-8") as f:
             f.write(text)
     else:
         _export(_import_text(text, file), str(tmp_path), file)
+
+
+def dumps_usd(animation: Animation, **options) -> bytes:
+    """The ``.usda`` text of :func:`write_usd` for standard output (sublayer path absolute)."""
+    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
+        path = os.path.join(tmp, "stdout.usda")
+        write_usd(animation, path, final_path=None, **options)
+        with open(path, "rb") as f:
+            return f.read()
 
 
 def _export(layer: Sdf.Layer, path: str, file: str) -> None:
