@@ -258,6 +258,13 @@ def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "
     """
     to_stdout = final_path is None or str(final_path) == "-"
     file = "-" if to_stdout else str(final_path)
+    try:
+        _write(animation, str(tmp_path), file, to_stdout, usd_layout, usd_ops, precision, sparse, constant_tol)
+    except KeybakeError as exc:
+        raise exc.with_context(file=file)
+
+
+def _write(animation, tmp_path, file, to_stdout, usd_layout, usd_ops, precision, sparse, constant_tol) -> None:
     _check_options(usd_layout, usd_ops, precision, constant_tol)
     ext = os.path.splitext(str(tmp_path))[1].lower()
     if ext not in USD_WRITE_EXTENSIONS:
