@@ -183,6 +183,10 @@ def xform_ops(track, ops: str, precision: str, src_prim, *, sparse: bool = False
     reset : bool
         The source prim resets the xform stack (kept).
     """
+    for channel in ("translation", "rotation", "scale"):  # before any maths runs on them
+        found = first_unwritable(getattr(track, channel), "double")
+        if found is not None:
+            raise refusal(found, track=track.label, channel=channel, times=track.times, precision="double", widen=None)
     source = _Source(src_prim)
     plan = []
     if ops == "matrix":
