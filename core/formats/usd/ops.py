@@ -42,7 +42,7 @@ import numpy as np
 from pxr import UsdGeom
 
 from ...errors import KeybakeError
-from ...euler import quat_from_euler
+from ...euler import euler_from_quat_filtered, quat_from_euler
 from ...matrix import matrix_from_trs
 from ...model import EULER_ORDERS
 from ...quaternion import quat_angle
@@ -138,11 +138,6 @@ def euler_angles(track) -> tuple:
         if np.max(quat_angle(q, track.rotation)) <= _EULER_AGREE:
             return np.asarray(track.euler), track.euler_order
     order = track.euler_order if track.euler_order in EULER_ORDERS else "XYZ"
-    try:
-        from ...euler import euler_from_quat_filtered
-    except ImportError:  # TEMPORARY until helper maths' filter lands on main
-        from ...euler import euler_from_quat
-        return np.unwrap(euler_from_quat(track.rotation, order), period=360.0, axis=0), order
     return euler_from_quat_filtered(track.rotation, order), order
 
 
@@ -166,7 +161,7 @@ def _planned(track, source: _Source, base, kind, channel, values, precision, spa
         p, found = "double", first_unwritable(values, "double", nonzero=scale)
     if found is not None:
         widen = "precision double holds it" if p != "double" else None
-        raise refusal(found, track=track.label, channel=channel, times=track.times, precision=p, widen=widen)
+        raise refusal(found, track=track.label, channel=channel, times=track.times, widen=widen)
     constant = sparse and is_constant(values, tol)
     if constant and _identity(channel, values) and not source.has_channel(channel):
         return None
@@ -186,7 +181,7 @@ def xform_ops(track, ops: str, precision: str, src_prim, *, sparse: bool = False
     for channel in ("translation", "rotation", "scale"):  # before any maths runs on them
         found = first_unwritable(getattr(track, channel), "double")
         if found is not None:
-            raise refusal(found, track=track.label, channel=channel, times=track.times, precision="double", widen=None)
+            raise refusal(found, track=track.label, channel=channel, times=track.times)
     source = _Source(src_prim)
     plan = []
     if ops == "matrix":

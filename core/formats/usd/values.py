@@ -56,7 +56,7 @@ def first_unwritable(values, precision: str, *, nonzero: bool = False):
     return None
 
 
-def refusal(found, *, track: str, channel: str, times, precision: str, widen: str | None) -> KeybakeError:
+def refusal(found, *, track: str, channel: str, times, widen: str | None = None) -> KeybakeError:
     """The KeybakeError for :func:`first_unwritable`'s ``found`` at ``times[found[0]]``."""
     i, value, why = found
     hint = f"; {widen}" if widen and why != "finite numbers" else ""

@@ -82,7 +82,7 @@ def _skel_body(tracks: list, src_prim, indent: str, sparse: bool, tol: float) ->
         for t in tracks:  # per joint, vectorised over samples
             found = first_unwritable(getattr(t, field), p, nonzero=field == "scale")
             if found is not None:
-                raise refusal(found, track=t.label, channel=field, times=times, precision=p,
+                raise refusal(found, track=t.label, channel=field, times=times,
                               widen=f"the SkelAnimation schema fixes {type_name} for {name}")
         values = np.stack([getattr(t, field) for t in tracks], axis=1)  # (n, J, k); quaternions w first
         channels.append(Op(name, type_name, p, values, sparse and is_constant(values, tol)))
