@@ -51,11 +51,16 @@ def _worst_midpoint_departure(src, out, prim, times):
     return worst, step
 
 
+RATES = [((7.5, 7.5, 7.5), (0, 0, 0)),  # usdDancingCubes: the same angle on every axis, through gimbal lock
+         ((0.4, 13.5, -10.7), (20, -30, 40)), ((-5.1, 8.7, -5.9), (-100, 10, 170)), ((2.8, -7.2, 10.2), (0, 0, 0))]
+
+
 @pytest.mark.parametrize("order", ["XYZ", "ZXY"])
-def test_dancing_cube_spin_evaluates_within_the_per_frame_step_between_samples(tmp_path, order):
-    times = np.arange(0, 49, dtype=float)
-    a = 7.5 * times  # usdDancingCubes: the same angle on every axis, 0..360
-    rot = Rotation.from_euler(order.lower(), np.stack([a, a, a], 1)[:, ["XYZ".index(c) for c in order]], degrees=True)
+@pytest.mark.parametrize("rates, start", RATES)
+def test_a_tumbling_cube_evaluates_within_the_per_frame_step_between_samples(tmp_path, order, rates, start):
+    times = np.arange(0, 60, dtype=float)
+    angles = np.outer(times, rates) + start  # degrees per frame about each axis
+    rot = Rotation.from_euler(order.lower(), angles, degrees=True)  # extrinsic: USD's rotate<order>
     src = _orient_source(tmp_path / "src.usda", rot.as_quat(), times)
     out = str(tmp_path / "e.usda")
     anim = read_usd(src)
@@ -80,7 +85,7 @@ def test_a_resampled_spin_of_a_tilted_axis_has_no_jump(tmp_path):
 
 def test_authored_angles_that_do_not_reproduce_the_rotation_are_not_written(tmp_path):
     times = np.array([0.0, 1.0, 2.0])
-    q = Rotation.from_euler("z", [0, 90, 180], degrees=True).as_quat()[:, [3, 0, 1, 2]]
+    q = Rotation.from_euler("z", np.array([[0], [90], [180]]), degrees=True).as_quat()[:, [3, 0, 1, 2]]
     wrong = np.zeros((3, 3))  # claims no rotation at all
     anim = Animation(tracks=[Track("/A", times, rotation=q, euler=wrong, euler_order="XYZ")])
     out = str(tmp_path / "w.usda")
@@ -95,7 +100,7 @@ def test_authored_angles_that_do_not_reproduce_the_rotation_are_not_written(tmp_
 def test_authored_angles_that_reproduce_are_kept_multi_turn_and_all(tmp_path):
     times = np.array([0.0, 1.0, 2.0])
     euler = np.array([[0, 0, 0], [0, 0, 400], [0, 0, 800]], float)
-    q = Rotation.from_euler("z", euler[:, 2], degrees=True).as_quat()[:, [3, 0, 1, 2]]
+    q = Rotation.from_euler("z", euler[:, 2:], degrees=True).as_quat()[:, [3, 0, 1, 2]]
     anim = Animation(tracks=[Track("/A", times, rotation=q, euler=euler, euler_order="XYZ")])
     out = str(tmp_path / "k.usda")
     keybake.save(anim, out, usd_ops="euler")
