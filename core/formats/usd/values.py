@@ -36,6 +36,12 @@ def first_unwritable(values, precision: str, *, nonzero: bool = False):
     """
     a = np.asarray(values, dtype=np.float64)
     rows = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
+    if rows.size == 0:
+        return None
+    mags = np.abs(rows)
+    top = mags.max()  # NaN propagates
+    if top <= LIMITS[precision] and (not nonzero or precision == "double" or _no_tiny(mags, precision)):
+        return None  # the common case, one pass; the rest only locates what is wrong
     bad = ~np.isfinite(rows)
     if bad.any():
         i, k = np.argwhere(bad)[0]
@@ -54,6 +60,12 @@ def first_unwritable(values, precision: str, *, nonzero: bool = False):
             tiny = float(np.finfo(_DTYPES[precision]).smallest_subnormal)
             return int(i), float(rows[i, k]), f"scales a {precision} holds without rounding to 0 (|x| >= {tiny:.3g})"
     return None
+
+
+def _no_tiny(mags, precision: str) -> bool:
+    """No non-zero magnitude small enough to round to 0 in ``precision`` (half the smallest subnormal)."""
+    half_tiny = float(np.finfo(_DTYPES[precision]).smallest_subnormal) / 2
+    return not np.any((mags <= half_tiny) & (mags > 0))
 
 
 def refusal(found, *, track: str, channel: str, times, widen: str | None = None) -> KeybakeError:
