@@ -151,7 +151,7 @@ def _with_nan(track, channel):
     for a in arrays.values():
         a.setflags(write=False)
     # bypasses Track's own NaN check, as a library caller's fast path can
-    return track._with_checked_keys(track.times, arrays["translation"], arrays["rotation"], arrays["scale"])
+    return Track.from_computed(track, track.times, arrays["translation"], arrays["rotation"], arrays["scale"])
 
 
 @pytest.mark.parametrize("precision", ["source", "double", "float"])
