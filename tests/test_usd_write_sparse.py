@@ -178,3 +178,16 @@ def test_sparse_is_off_by_default(source, tmp_path):
     _, out = _bake(source, tmp_path, "d.usda")
     layer = Sdf.Layer.FindOrOpen(out)
     assert layer.GetAttributeAtPath("/World/Moves.xformOp:scale").default is None
+
+
+@pytest.mark.parametrize("ops", ["trs", "matrix", "euler"])
+def test_an_identity_track_keeps_one_op_and_reads_back(tmp_path, ops):
+    anim = Animation(tracks=[Track("/Rest", np.arange(5.0)), Track("/Moves", np.arange(5.0),
+                                                                  translation=np.arange(15.0).reshape(5, 3))])
+    out = str(tmp_path / "i.usda")
+    keybake.save(anim, out, sparse=True, usd_ops=ops)
+    stage = Usd.Stage.Open(out)
+    assert len(UsdGeom.Xformable(stage.GetPrimAtPath("/Rest")).GetOrderedXformOps()) == 1
+    np.testing.assert_array_equal(_local(stage, "/Rest", [0.0, 2.5]), [np.eye(4)] * 2)
+    back = {t.name: t for t in read_usd(out).tracks}
+    assert set(back) == {"/Rest", "/Moves"} and back["/Rest"].key_count == 1

@@ -151,7 +151,7 @@ def _identity(channel: str, values: np.ndarray) -> bool:
     return bool(np.allclose(v0, ident, rtol=0, atol=1e-12))
 
 
-def _planned(track, source: _Source, base, kind, channel, values, precision, sparse, tol):
+def _planned(track, source: _Source, base, kind, channel, values, precision, sparse, tol, may_omit=True):
     """The :class:`Op` for one channel (None when sparse leaves out an identity the source lacks)."""
     forced = precision != "source"
     p = "double" if kind == "matrix" else (precision if forced else source.precision_for(base, kind, channel))
@@ -163,7 +163,7 @@ def _planned(track, source: _Source, base, kind, channel, values, precision, spa
         widen = "precision double holds it" if p != "double" else None
         raise refusal(found, track=track.label, channel=channel, times=track.times, widen=widen)
     constant = sparse and is_constant(values, tol)
-    if constant and _identity(channel, values) and not source.has_channel(channel):
+    if may_omit and constant and _identity(channel, values) and not source.has_channel(channel):
         return None
     type_name = _TYPE_OF[kind][p]
     return Op(source.name_for(base, type_name), type_name, p, values, constant)
@@ -198,5 +198,7 @@ def xform_ops(track, ops: str, precision: str, src_prim, *, sparse: bool = False
             else:
                 plan.append((f"xformOp:rotate{order}", "vec", "rotation", deg))
         plan.append(("xformOp:scale", "vec", "scale", track.scale))
-    out = [_planned(track, source, *step, precision, sparse, tol) for step in plan]
-    return [op for op in out if op is not None], source.reset
+    out = [op for op in (_planned(track, source, *step, precision, sparse, tol) for step in plan) if op is not None]
+    if not out:  # an identity prim keeps one op, so it still reads back as a track
+        out = [_planned(track, source, *plan[0], precision, sparse, tol, may_omit=False)]
+    return out, source.reset
