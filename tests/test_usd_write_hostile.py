@@ -55,7 +55,7 @@ CASES = {
     "half-overflow-skel-scale": (_json_case({"name": "/Anim", "joint": "Hip", "scale": [[1, 1, 1], [1e5, 1, 1]]}),
                                  ["out.usda: /Anim[Hip]: scale t=1:", "half holds", "100000.0"]),
     "half-underflow-skel-scale": (_json_case({"name": "/Anim", "joint": "Hip", "scale": [[1, 1, 1], [1e-8, 1, 1]]}),
-                                  ["out.usda: /Anim[Hip]: scale t=1:", "rounding to 0", "1e-08"]),
+                                  ["out.usda: /Anim[Hip]: scale t=1:", "round to 0", "1e-08"]),
     "delta-onto-input": (_usd_case("out.usda", ["-o", "out.usda", "--usd-layout", "delta"]),
                          ["out.usda:", "the output is the input", "--usd-layout flatten"]),
     "newline-in-input-name": (_usd_case("in\nput.usda", ["-o", "out.usda"]),

@@ -120,24 +120,25 @@ def test_skel_half_overflow_is_refused_with_joint_time_and_value(tmp_path):
     assert (e.track, e.channel, e.time) == ("/Anim[Hip/Knee]", "scale", 1.0)
 
 
-@pytest.mark.parametrize("tiny", [1e-8, -1e-9, 2e-8])
-def test_skel_scale_that_rounds_to_zero_in_half_is_refused(tmp_path, tiny):
-    e = _save_refused(_skel(tiny, t=2.0), tmp_path, "without rounding to 0")
+@pytest.mark.parametrize("tiny", [1e-8, -1e-9, 2e-8, 3e-8, 1e-5, 6e-5])
+def test_skel_scale_that_rounds_to_zero_or_a_subnormal_in_half_is_refused(tmp_path, tiny):
+    # 1e-8 would be written as 0 and 3e-8 as 6e-8: neither is the scale asked for
+    e = _save_refused(_skel(tiny, t=2.0), tmp_path, r"scales a half holds to its precision, \|x\| >= 6.1e-05 or 0")
     assert (e.track, e.time) == ("/Anim[Hip/Knee]", 2.0)
 
 
-def test_skel_smallest_half_scale_is_written_and_read_back_non_zero(tmp_path):
+def test_skel_smallest_normal_half_scale_is_written_and_read_back(tmp_path):
     out = str(tmp_path / "s.usda")
-    keybake.save(_skel(1e-7), out)
+    keybake.save(_skel(6.2e-5), out)
     stage = Usd.Stage.Open(out)
     anim = UsdSkel.Animation(stage.GetPrimAtPath("/Anim"))
-    assert anim.GetScalesAttr().Get(1.0)[1][1] != 0
-    assert read_usd(out).track("/Anim[Hip/Knee]").scale[1, 1] != 0
+    assert anim.GetScalesAttr().Get(1.0)[1][1] == pytest.approx(6.2e-5, rel=5e-4)
+    assert read_usd(out).track("/Anim[Hip/Knee]").scale[1, 1] == pytest.approx(6.2e-5, rel=5e-4)
 
 
 def test_float_scale_rounding_to_zero_is_refused_and_double_keeps_it(tmp_path):
     anim = Animation(tracks=[Track("/A", T, scale=[[1, 1, 1], [1e-46, 1, 1], [1, 1, 1]])])
-    e = _save_refused(anim, tmp_path, "without rounding to 0", precision="float")
+    e = _save_refused(anim, tmp_path, "float holds to its precision", precision="float")
     assert (e.track, e.channel, e.time) == ("/A", "scale", 1.0)
     out = str(tmp_path / "d.usda")
     keybake.save(anim, out, precision="double")
@@ -190,3 +191,51 @@ def test_every_written_value_reopens_finite(tmp_path):
             assert np.isfinite(m).all()
             assert np.isfinite(read_usd(out).tracks[0].translation).all()
             os.remove(out)
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_SERIAL = __import__("itertools").count()
+_MAGS = st.sampled_from([0.0, 1e-50, 1e-40, 3e-8, 1e-8, 1e-3, 1.0, 7.5, 6e4, 7e4, 1e20, 3.5e38, 1e39, 1e300])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(tr=st.lists(_MAGS, min_size=3, max_size=3), sc=st.lists(_MAGS.filter(bool), min_size=3, max_size=3),
+       signs=st.lists(st.sampled_from([1.0, -1.0]), min_size=6, max_size=6),
+       precision=st.sampled_from(["source", "double", "float"]), ops=st.sampled_from(["trs", "matrix", "euler"]),
+       sparse=st.booleans(), skel=st.booleans())
+def test_random_values_and_precisions_are_refused_with_a_location_or_reopen_exactly(
+        tmp_path, tr, sc, signs, precision, ops, sparse, skel):
+    tr = np.array([[0, 0, 0], np.array(tr) * signs[:3]])
+    sc = np.array([[1, 1, 1], np.array(sc) * signs[3:]])
+    joint = "Hip" if skel else None
+    anim = Animation(tracks=[Track("/A", [0.0, 1.0], translation=tr, scale=sc, joint=joint)])
+    out = str(tmp_path / f"r{next(_SERIAL)}.usdc")  # a fresh name: OpenUSD caches open layers by path
+    try:
+        keybake.save(anim, out, precision=precision, usd_ops=ops, sparse=sparse)
+    except KeybakeError as e:
+        assert e.file == out and e.track == anim.tracks[0].label and e.time == 1.0 and e.channel
+        assert not os.path.exists(out)
+        return
+    stage = Usd.Stage.Open(out)
+    if skel:
+        query = UsdSkel.Cache().GetAnimQuery(UsdSkel.Animation(stage.GetPrimAtPath("/A")))
+        got_t, _, got_s = query.ComputeJointLocalTransformComponents(1.0)
+        got_t, got_s = np.array(got_t[0]), np.array(got_s[0])
+        rtol = (1e-7, 5e-4)  # float3 translations, half3 scales (normal halves: 11 bits)
+    else:
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath("/A"))
+        got_s = None
+        if ops == "matrix":
+            got_t = np.array(xf.GetLocalTransformation(1.0))[3, :3]
+        else:
+            by_kind = {op.GetOpName().split(":")[1]: op for op in xf.GetOrderedXformOps()}
+            got_t = np.array(by_kind["translate"].Get(1.0)) if "translate" in by_kind else np.zeros(3)
+            got_s = np.array(by_kind["scale"].Get(1.0)) if "scale" in by_kind else np.ones(3)
+        rtol = (1e-7, 1e-7)  # float ops round to 6e-8 relative; double ones are exact
+    assert np.isfinite(got_t).all()
+    atol = 1e-12 if sparse else 0.0  # sparse: constant within 1e-12 (absolute below magnitude 1) is constant
+    np.testing.assert_allclose(got_t, tr[1], rtol=rtol[0], atol=atol)
+    if got_s is not None:
+        assert np.all(got_s != 0)
+        np.testing.assert_allclose(got_s, sc[1], rtol=rtol[1], atol=atol)

@@ -2,7 +2,8 @@
 
 A value that a ``float`` or ``half`` cannot hold would be written as ``inf``
 (the file then reopens with infinities keybake refuses), and a tiny non-zero
-scale would be rounded to 0 (a singular transform keybake cannot read back).
+scale would be rounded to 0 (a singular transform keybake cannot read back) or to a
+subnormal that has lost most of its digits.
 :func:`first_unwritable` finds the first such value, vectorised;
 :func:`refusal` turns it into a KeybakeError naming the track, channel, time
 and value.  Non-finite values (NaN, Inf) are refused in every precision with
@@ -20,6 +21,8 @@ __all__ = ["LIMITS", "first_unwritable", "refusal", "is_constant"]
 LIMITS = {"double": float(np.finfo(np.float64).max), "float": float(np.finfo(np.float32).max),
           "half": float(np.finfo(np.float16).max)}
 _DTYPES = {"double": np.float64, "float": np.float32, "half": np.float16}
+#: Smallest normal number of each type: below it a value keeps fewer digits (subnormal) or becomes 0.
+_NORMAL = {p: float(np.finfo(d).smallest_normal) for p, d in _DTYPES.items()}
 
 
 def first_unwritable(values, precision: str, *, nonzero: bool = False):
@@ -31,8 +34,10 @@ def first_unwritable(values, precision: str, *, nonzero: bool = False):
         Sample rows (the first axis is the sample).
     precision : {"double", "float", "half"}
     nonzero : bool
-        The values are scales: a non-zero value that rounds to 0 cannot be
-        written either.
+        The values are scales: a non-zero value below the type's smallest
+        normal number cannot be written either (it would round to 0, which
+        keybake cannot read back, or to a subnormal that has lost digits:
+        3e-8 as a half is 6e-8).
     """
     a = np.asarray(values, dtype=np.float64)
     rows = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
@@ -47,25 +52,23 @@ def first_unwritable(values, precision: str, *, nonzero: bool = False):
         i, k = np.argwhere(bad)[0]
         return int(i), float(rows[i, k]), "finite numbers"
     limit = LIMITS[precision]
-    with np.errstate(over="ignore"):
-        rounded = rows.astype(_DTYPES[precision])
     over = np.abs(rows) > limit
     if over.any():
         i, k = np.argwhere(over)[0]
         return int(i), float(rows[i, k]), f"values a {precision} holds (|x| <= {limit:.6g})"
-    if nonzero:
-        lost = (rounded == 0) & (rows != 0)
+    if nonzero and precision != "double":
+        lost = (np.abs(rows) < _NORMAL[precision]) & (rows != 0)
         if lost.any():
             i, k = np.argwhere(lost)[0]
-            tiny = float(np.finfo(_DTYPES[precision]).smallest_subnormal)
-            return int(i), float(rows[i, k]), f"scales a {precision} holds without rounding to 0 (|x| >= {tiny:.3g})"
+            return int(i), float(rows[i, k]), (f"scales a {precision} holds to its precision, |x| >= "
+                                               f"{_NORMAL[precision]:.3g} or 0 (smaller ones round to 0 or lose "
+                                               "digits)")
     return None
 
 
 def _no_tiny(mags, precision: str) -> bool:
-    """No non-zero magnitude small enough to round to 0 in ``precision`` (half the smallest subnormal)."""
-    half_tiny = float(np.finfo(_DTYPES[precision]).smallest_subnormal) / 2
-    return not np.any((mags <= half_tiny) & (mags > 0))
+    """No non-zero magnitude below ``precision``'s smallest normal number."""
+    return not np.any((mags < _NORMAL[precision]) & (mags > 0))
 
 
 def refusal(found, *, track: str, channel: str, times, widen: str | None = None) -> KeybakeError:
