@@ -6,6 +6,18 @@ samples through the Sdf API; ``.usdc`` output imports that text into an
 anonymous layer and exports it as crate.  See ``docs/usd.md`` for layouts,
 op choices and precision.
 
+Every output reopens and nothing is lost; all of it is checked before the
+file is written (a refusal leaves any existing output as it was):
+
+* track names as prim paths, collisions refused -- :mod:`.names`;
+* the sublayer path anchored where the file really lands (absolute for
+  standard output) -- :mod:`.anchor`;
+* op names, value types (precision ``source`` by default), Euler angles and
+  sparse constant channels -- :mod:`.ops`;
+* values against their types (overflow, scales that would round to 0, NaN)
+  -- :mod:`.values`;
+* an overlay or delta is never written over a layer of its own input.
+
 Quaternions: keybake stores (w, x, y, z); ``Gf.Quat*`` and ``.usda`` text
 are real-first too, but numpy views of ``Vt.Quat*Array`` are (x, y, z, w).
 Matrices: keybake is column-vector, ``GfMatrix4d`` is row-vector.
