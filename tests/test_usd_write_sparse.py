@@ -191,3 +191,30 @@ def test_an_identity_track_keeps_one_op_and_reads_back(tmp_path, ops):
     np.testing.assert_array_equal(_local(stage, "/Rest", [0.0, 2.5]), [np.eye(4)] * 2)
     back = {t.name: t for t in read_usd(out).tracks}
     assert set(back) == {"/Rest", "/Moves"} and back["/Rest"].key_count == 1
+
+
+def test_usd_core_a_stronger_default_overrides_weaker_value_clips(tmp_path):
+    clip = Sdf.Layer.CreateNew(str(tmp_path / "clip.usda"))
+    spec = Sdf.PrimSpec(clip, "A", Sdf.SpecifierDef, "Xform")
+    attr = Sdf.AttributeSpec(spec, "x", Sdf.ValueTypeNames.Double)
+    clip.SetTimeSample(attr.path, 0.0, 1.0)
+    clip.SetTimeSample(attr.path, 10.0, 9.0)
+    clip.Save()
+    src = Sdf.Layer.CreateNew(str(tmp_path / "src.usda"))
+    Sdf.AttributeSpec(Sdf.PrimSpec(src, "A", Sdf.SpecifierDef, "Xform"), "x", Sdf.ValueTypeNames.Double)
+    src.Save()
+    stage = Usd.Stage.Open(src)
+    clips = Usd.ClipsAPI(stage.GetPrimAtPath("/A"))
+    clips.SetClipAssetPaths([Sdf.AssetPath("./clip.usda")])
+    clips.SetClipPrimPath("/A")
+    clips.SetClipActive([(0, 0)])
+    clips.SetClipTimes([(0, 0), (10, 10)])
+    clips.SetClipManifestAssetPath(Sdf.AssetPath("./clip.usda"))
+    src.Save()
+    assert stage.GetPrimAtPath("/A").GetAttribute("x").Get(2.0) == pytest.approx(2.6)
+    strong = Sdf.Layer.CreateNew(str(tmp_path / "strong.usda"))
+    strong.subLayerPaths.append("./src.usda")
+    Sdf.AttributeSpec(Sdf.PrimSpec(strong, "A", Sdf.SpecifierOver), "x", Sdf.ValueTypeNames.Double).default = 5.0
+    top = Usd.Stage.Open(strong)
+    x = top.GetPrimAtPath("/A").GetAttribute("x")
+    assert [x.Get(t) for t in (0.0, 2.0, 10.0)] == [5.0, 5.0, 5.0]
