@@ -65,9 +65,11 @@ def _click_option(role: str, declared: list) -> click.Option:
     first = declared[0][1]
     choices = [c for _, o in declared for c in (o.choices or ())]
     defaults = {o.default for _, o in declared}
+    flag = first.type is bool and not choices  # a bool option is a flag: --sparse, not --sparse true
     option = click.Option(
         ["--" + first.name.replace("_", "-"), first.name],
-        type=click.Choice(list(dict.fromkeys(choices))) if choices else first.type,
+        type=None if flag else click.Choice(list(dict.fromkeys(choices))) if choices else first.type,
+        is_flag=flag,
         default=first.default if len(defaults) == 1 else None, show_default=len(defaults) == 1,
         help=first.help,
     )

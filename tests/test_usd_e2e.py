@@ -292,7 +292,8 @@ def test_layer_offset_keys_where_usd_shows_them(tmp_path):
 def test_overlay_evaluates_to_the_json_bake(tmp_path, fixture, args, step):
     src = fx(f"{fixture}.usda")
     doc = bake_json(src, str(tmp_path / "b.json"), args)
-    run("resample", src, "-o", tmp_path / "b.usda", *args)
+    # exactness needs double ops: the default precision "source" keeps the fixtures' float ops
+    run("resample", src, "-o", tmp_path / "b.usda", *args, "--precision", "double")
     stage = Usd.Stage.Open(str(tmp_path / "b.usda"))
     start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
     times = expected_times(start, end, step)

@@ -228,7 +228,7 @@ def _refuse_source_layers(src, final: str, layout: str, file: str) -> None:
                 else "a delta holds only the baked overs and would replace the scene with them")
         which = "the output is the input" if layer == root else f"the output is a layer of the input ({layer.realPath})"
         raise KeybakeError(f"{which}: {what}; expected another output path (or --usd-layout flatten to replace "
-                           "the input with the whole baked scene)", file=file)
+                           "the input)", file=file)
 
 
 def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "overlay", usd_ops: str = "trs",
