@@ -101,17 +101,16 @@ class _Source:
             if p and (self.widest is None or _WIDER[p] > _WIDER[self.widest]):
                 self.widest = p
 
-    def types_of(self, name: str) -> set:
-        """Every type any layer gives attribute ``name`` on this prim."""
+    def types_of(self, name: str) -> list:
+        """Every type any layer gives attribute ``name`` on this prim, strongest first."""
         if self.prim is None:
-            return set()
+            return []
         attr = self.prim.GetAttribute(name)
         if not attr:
-            return set()
-        types = {str(spec.typeName) for spec in attr.GetPropertyStack() if spec.typeName}
-        if attr.GetTypeName():
-            types.add(str(attr.GetTypeName()))
-        return types
+            return []
+        types = [str(attr.GetTypeName())] if attr.GetTypeName() else []
+        types += [str(spec.typeName) for spec in attr.GetPropertyStack() if spec.typeName]
+        return list(dict.fromkeys(types))
 
     def precision_for(self, base: str, kind: str, channel: str) -> str:
         for t in self.types_of(base):
@@ -126,7 +125,7 @@ class _Source:
         """``base`` unless some layer types it differently; else the first free ``base:keybake[N]``."""
         for k in range(1, 1000):
             name = base if k == 1 else f"{base}:{OP_SUFFIX}" + ("" if k == 2 else str(k - 1))
-            if self.types_of(name) <= {type_name}:
+            if set(self.types_of(name)) <= {type_name}:
                 return name
         raise KeybakeError(f"expected a free attribute name for {base}, got {base}:{OP_SUFFIX}1..998 all taken")
 
