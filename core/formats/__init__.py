@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import fnmatch
 import errno
+import importlib
 import io
 import os
 import shutil
@@ -54,6 +55,8 @@ def _ensure_registered() -> None:
     if "usd" not in FORMATS:
         register(Format(name="usd", extensions=USD_EXTENSIONS, read=_usd_call("read_usd"),
                         write=_usd_call("write_usd"), stdio_extension=".usda"))
+    if "gltf" not in FORMATS:
+        register(importlib.import_module(".gltf", __name__).FORMAT)
 
 
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
