@@ -206,7 +206,7 @@ def _unit_rotations(doc, q: np.ndarray, accessor: int, where: str) -> np.ndarray
     if off.any():
         k = int(np.flatnonzero(off)[0])
         more = f" (and {int(off.sum()) - 1} more)" if off.sum() > 1 else ""
-        warn(f"non-unit rotation key (length {norm[k]:.9g}) normalised{more}", file=doc.label,
+        warn(f"non-unit rotation key {k} (length {norm[k]:.9g}) normalised{more}", file=doc.label,
              pointer=f"{where}/output", key=k)
     return q / norm[:, None]
 
