@@ -122,7 +122,7 @@ def select_animations(gltf, animation, label: str) -> tuple:
     skipped = [f"{i} {animations[i].name!r}" for i in range(1, len(animations))]
     first, other, (node, path) = clash
     warn(f"animations {first} and {other} both animate node {node} {path}: baking only animation 0 "
-         f"{animations[0].name!r}, skipped {', '.join(skipped)} (choose one with animation=NAME|INDEX)",
+         f"{animations[0].name!r}, skipped {', '.join(skipped)} - choose one by name or index",
          file=label, pointer=f"/animations/{other}", param="animation")
     return (0,)
 
