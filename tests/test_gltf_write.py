@@ -268,3 +268,14 @@ def test_external_buffer_source_written_elsewhere(tmp_path, gltf_validator):
     doc = json.loads(out.read_text())
     assert len(doc["buffers"]) == 1 and doc["buffers"][0]["uri"].startswith("data:")
     gltf_validator.assert_valid(str(out))
+
+
+def test_selected_tracks_leave_the_other_nodes_channels_in_the_clip(tmp_path, gltf_validator):
+    out = str(tmp_path / "hips.glb")
+    keybake.save(quiet_load(fx("skinned.gltf"), select=["/Hips"]), out)
+    gltf_validator.assert_valid(out)
+    src, got = channel_curves(fx("skinned.gltf")), channel_curves(out)
+    assert set(got) == {(1, "translation"), (1, "rotation"), (1, "scale"), (2, "rotation"), (3, "rotation")}
+    for key in ((2, "rotation"), (3, "rotation")):  # Spine and Head: the source's channels, unchanged
+        np.testing.assert_array_equal(got[key][1], src[key][1])
+        np.testing.assert_array_equal(got[key][2], src[key][2])

@@ -9,7 +9,8 @@ Two cases:
   (bufferView offsets moved accordingly) and the new keys appended after
   them, so meshes, skins, inverseBindMatrices and images are untouched.
   Channels of the replaced clip that were not baked (morph weights,
-  KHR_animation_pointer) are carried over unchanged.  The old clip's
+  KHR_animation_pointer, nodes whose tracks were not selected) are carried
+  over unchanged.  The old clip's
   accessors stay in the buffer (unused) rather than renumbering the asset.
 * **Otherwise** a glTF of nodes: one node per track, nested by ``parent``
   and by the track's path (``/Arm/Hand`` gives nodes ``Arm`` > ``Hand``,
@@ -270,10 +271,12 @@ def _replace_clip(animations: list, animation, channels: list, samplers: list) -
     """``animations`` with the baked clips replaced by one carrying ``channels`` (+ unbaked channels kept)."""
     baked = [i for i in animation.metadata.get("gltf", {}).get("baked", range(len(animations))[:1])
              if 0 <= i < len(animations)]
-    for i in baked:  # keep what was not baked (morph weights, animation pointers), never drop it
+    written = {ch["target"]["node"] for ch in channels}
+    for i in baked:  # keep what was not baked (morph weights, pointers, unselected nodes): never drop it
         old = animations[i]
         for ch in old.get("channels", []):
-            if ch.get("target", {}).get("path") in TRS_WIDTH and "node" in ch.get("target", {}):
+            target = ch.get("target", {})
+            if target.get("path") in TRS_WIDTH and target.get("node") in written:
                 continue
             samplers.append(old["samplers"][ch["sampler"]])
             channels.append(dict(ch, sampler=len(samplers) - 1))
