@@ -250,3 +250,15 @@ def test_khronos_animated_triangle_sample():
     _, r, _ = anim.tracks[0].origin.evaluate(seconds * 24)
     want = np.array([spec_sample(interp, inputs, outputs, x, rotation=True) for x in seconds])
     assert same_rotation(r[:, [1, 2, 3, 0]], want).max() <= 1e-6
+
+
+def test_meshopt_compressed_animation_data_is_refused(tmp_path):
+    def compress(doc):
+        doc["extensionsUsed"] = ["EXT_meshopt_compression"]
+        out = doc["accessors"][doc["animations"][0]["samplers"][0]["output"]]
+        doc["bufferViews"][out["bufferView"]]["extensions"] = {
+            "EXT_meshopt_compression": {"buffer": 0, "byteLength": 24, "byteStride": 12, "count": 2, "mode": "ATTRIBUTES"}}
+    path = _broken(tmp_path, compress)
+    with pytest.raises(KeybakeError) as e:
+        keybake.load(path, animation=0)
+    assert "EXT_meshopt_compression" in e.value.what and e.value.pointer.startswith("/accessors/")

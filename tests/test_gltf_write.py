@@ -279,3 +279,31 @@ def test_selected_tracks_leave_the_other_nodes_channels_in_the_clip(tmp_path, gl
     for key in ((2, "rotation"), (3, "rotation")):  # Spine and Head: the source's channels, unchanged
         np.testing.assert_array_equal(got[key][1], src[key][1])
         np.testing.assert_array_equal(got[key][2], src[key][2])
+
+
+def test_usd_and_json_fixtures_written_as_gltf_pass_the_validator(tmp_path, gltf_validator):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    sources = sorted(os.path.join(root, "fixtures", "usd", f) for f in os.listdir(os.path.join(root, "fixtures", "usd"))
+                     if f.endswith(".usda")) + [os.path.join(root, "fixtures", "examples", "arm.json")]
+    outputs = []
+    for i, src in enumerate(sources):
+        anim = keybake.resample(quiet_load(src))
+        for interp, ext in (("linear", ".glb"), ("cubicspline", ".gltf")):
+            outputs.append(str(tmp_path / f"{i}_{os.path.basename(src)}{ext}"))
+            keybake.save(anim, outputs[-1], gltf_interpolation=interp)
+        again = quiet_load(outputs[-2])
+        assert len(again.tracks) == len(anim.tracks)
+    gltf_validator.assert_valid(*outputs)
+
+
+def test_writing_onto_a_meshopt_source_is_refused_and_harms_nothing(tmp_path):
+    doc = json.load(open(fx("two_clips.gltf")))
+    doc["extensionsUsed"] = ["EXT_meshopt_compression"]
+    src = tmp_path / "packed.gltf"
+    src.write_text(json.dumps(doc))
+    anim = quiet_load(str(src))
+    out = tmp_path / "out.glb"
+    with pytest.raises(KeybakeError) as e:
+        keybake.save(anim, str(out))
+    assert "EXT_meshopt_compression" in e.value.what and not out.exists()
+    assert sorted(os.listdir(tmp_path)) == ["packed.gltf"]

@@ -114,6 +114,10 @@ class Document:
         if not 0 <= view_index < len(views):
             raise self.error(f"expected a bufferView index below {len(views)}, got {view_index}", pointer)
         view = views[view_index]
+        compressed = [e for e in (view.extensions or {}) if "meshopt" in e.lower()]
+        if compressed:
+            raise self.error(f"bufferView {view_index} is {compressed[0]}-compressed, which keybake does not decode "
+                             "(decompress the file first)", pointer)
         data = self.buffer(view.buffer)
         element = dtype.itemsize * width
         stride = (view.byteStride or element) if strided else element

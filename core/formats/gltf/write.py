@@ -56,6 +56,13 @@ def write_gltf(animation, tmp_path: str, *, final_path: str | None = None, gltf_
                **_ignored) -> None:
     """Write ``animation`` to ``tmp_path`` (``final_path`` is where it will live; relative URIs follow it)."""
     final_path = final_path or tmp_path
+    try:
+        _write(animation, tmp_path, final_path, gltf_interpolation)
+    except KeybakeError as e:
+        raise e.with_context(file=final_path)
+
+
+def _write(animation, tmp_path: str, final_path: str, gltf_interpolation: str) -> None:
     interp = INTERPOLATION.get(str(gltf_interpolation).lower())
     if interp is None:
         raise KeybakeError(f"expected one of {', '.join(INTERPOLATION)}, got {gltf_interpolation!r}",
@@ -225,6 +232,10 @@ def _onto_source(animation, tracks, keys: _Keys, source: str, final_path: str):
     """The source asset with the baked clip in place of the clip(s) it was read from."""
     src = load_document(source, source)
     doc = raw_json(source, source)
+    compressed = [e for e in doc.get("extensionsUsed", []) if "meshopt" in e.lower()]
+    if compressed:  # its buffers hold compressed streams referenced by buffer index: not re-packed here
+        raise KeybakeError(f"the source asset uses {compressed[0]}, which keybake cannot re-pack; "
+                           "decompress it first (or write a node-only glTF from JSON)", file=source)
     paths, _parents = node_names(src.gltf, source)
     node_of_path = {p: i for i, p in enumerate(paths)}
 
