@@ -4,7 +4,8 @@ Usage::
 
     python bench/gltf_anchors.py [--repeat N] [--json OUT] [FILE.gltf|.glb ...]
 
-For each input (default: fixtures/gltf/*.gl* and the Khronos sample there):
+For each input (default: fixtures/gltf/*.gl*, the Khronos sample there, and a
+generated mocap-like rig of 60 joints x 601 LINEAR keys):
 
 * ``keybake resample IN --fps 60 -o OUT.glb`` (the CLI, ``python -m keybake``; default
   method slerp, so STEP and CUBICSPLINE sources are re-interpolated);
@@ -67,6 +68,36 @@ def commands(src: str, out: str) -> dict:
     }
 
 
+def make_rig(folder: str, joints: int = 60, seconds: float = 20.0, fps: float = 30.0) -> str:
+    """A mocap-like asset: a chain of ``joints`` nodes, LINEAR rotation + translation keys at ``fps``
+    (seeded, smooth random motion), written by the fixtures' own glTF builder."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_gltf_fixtures", os.path.join(ROOT, "fixtures", "gltf", "make_fixtures.py"))
+    mf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mf)
+    mf.OUT = folder
+    rng = np.random.default_rng(13)
+    a = mf.Asset()
+    times = np.arange(int(seconds * fps) + 1) / fps
+    parent, channels = None, []
+    for j in range(joints):
+        node = a.node(f"joint_{j}", root=parent is None, translation=[0, 0.1, 0])
+        if parent is not None:
+            a.child(parent, node)
+        phase, speed = rng.uniform(0, 2 * np.pi, 3), rng.uniform(0.2, 1.5, 3)
+        angles = 40 * np.sin(speed * times[:, None] * 2 * np.pi + phase)
+        axis = mf.unit(rng.normal(size=3))
+        q = mf.axis_angle_xyzw(axis, angles[:, 0])
+        channels.append((node, "rotation", "LINEAR", times, a.accessor(q)))
+        if j == 0:
+            channels.append((node, "translation", "LINEAR", times, a.accessor(np.c_[np.sin(times), 0 * times, times])))
+        parent = node
+    a.animation("mocap", channels)
+    a.write_glb("rig.glb")
+    return os.path.join(folder, "rig.glb")
+
+
 def bake_source(src: str, out: str, fps: float = 60.0) -> None:
     """What ``keybake resample --method source --fps 60`` does, through the library: every track
     sampled at 60 Hz by its glTF samplers (``Track.origin``), written as LINEAR.  (Stand-in until
@@ -121,6 +152,10 @@ def deviation(src: str, out: str) -> dict:
     return {"rot_deg": rot, "pos": pos, "scale": scale, "rot_deg_60": rot60, "pos_60": pos60, "missing": missing}
 
 
+def label(src: str) -> str:
+    return "rig.glb (60 joints x 601 keys, generated)" if os.path.basename(src) == "rig.glb" else os.path.relpath(src, ROOT)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("inputs", nargs="*")
@@ -135,6 +170,8 @@ def main(argv=None) -> None:
                                    + glob.glob(os.path.join(ROOT, "fixtures", "gltf", "khronos", "*.gl*")))
     rows = []
     with tempfile.TemporaryDirectory(prefix="keybake-anchors-") as tmp:
+        if not args.inputs:
+            inputs.append(make_rig(tmp))
         for src in inputs:
             for name, cmd in commands(src, "").items():
                 out = os.path.join(tmp, f"{name}-{os.path.splitext(os.path.basename(src))[0]}.glb")
@@ -143,9 +180,9 @@ def main(argv=None) -> None:
                     wall = statistics.median(timed(cmd) for _ in range(args.repeat))
                     dev = deviation(src, out)
                 except (RuntimeError, Exception) as e:  # a tool refusing a file is a result too
-                    rows.append({"file": os.path.relpath(src, ROOT), "tool": name, "error": str(e).splitlines()[-1][:100]})
+                    rows.append({"file": label(src), "tool": name, "error": str(e).splitlines()[-1][:100]})
                     continue
-                rows.append({"file": os.path.relpath(src, ROOT), "tool": name, "wall_s": wall,
+                rows.append({"file": label(src), "tool": name, "wall_s": wall,
                              "bytes": os.path.getsize(out), **dev})
     print("| file | tool | wall s | output bytes | rot dev deg (240 Hz) | pos dev (240 Hz) | scale dev (240 Hz) "
           "| rot dev deg (60 Hz frames) | pos dev (60 Hz frames) | unmatched tracks |")
