@@ -262,3 +262,20 @@ def test_meshopt_compressed_animation_data_is_refused(tmp_path):
     with pytest.raises(KeybakeError) as e:
         keybake.load(path, animation=0)
     assert "EXT_meshopt_compression" in e.value.what and e.value.pointer.startswith("/accessors/")
+
+
+def test_zero_scale_key_is_an_error_at_its_sampler_and_time(tmp_path):
+    import base64
+    doc, buffers = load_raw(fx("split.gltf"))
+    sampler = doc["animations"][2]["samplers"][0]  # Hand scale, STEP, keys at 0.5 s and 1.5 s
+    view = doc["bufferViews"][doc["accessors"][sampler["output"]]["bufferView"]]
+    data = bytearray(buffers[0])
+    data[view["byteOffset"] + 12:view["byteOffset"] + 24] = np.zeros(3, "<f4").tobytes()
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(data)).decode()
+    path = str(tmp_path / "flat.gltf")
+    with open(path, "w") as f:
+        json.dump(doc, f)
+    with pytest.raises(KeybakeError) as e:
+        keybake.load(path)
+    assert e.value.file == path and e.value.pointer == "/animations/2/samplers/0/output"
+    assert e.value.time == 36.0 and "non-zero scale" in e.value.what

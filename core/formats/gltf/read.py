@@ -69,8 +69,11 @@ def read_gltf(path: str, *, label: str | None = None, animation=None, tcps: floa
             tracks.append(Track(name=paths[node], times=times, translation=t, rotation=r, scale=s,
                                 parent=None if parent is None else paths[parent], source=f"gltf: {kinds}",
                                 origin=origin))
-        except KeybakeError as e:
-            raise e.with_context(file=label, pointer=f"/nodes/{node}")
+        except KeybakeError as e:  # e.g. a zero scale: point at the sampler that holds it
+            curve = origin.curve(e.channel) if e.channel else None
+            time = float(times[e.key]) if e.key is not None and e.key < len(times) else None
+            raise e.with_context(file=label, pointer=f"{curve.pointer}/output" if curve else f"/nodes/{node}",
+                                 time=time)
     animations = doc.gltf.animations or []
     meta = {"upAxis": "Y", "metersPerUnit": 1.0, "gltf": {
         "nodes": {paths[n]: {"node": n, "name": doc.gltf.nodes[n].name} for n in animated},
@@ -190,7 +193,7 @@ def _curve(doc, a: int, s: int, path: str, tcps: float, channel_where: str) -> C
     if path == "rotation":
         out = _unit_rotations(doc, out, sampler.output, where)
     return Curve(path=path, interpolation=interp, seconds=seconds, times=seconds * tcps, values=out,
-                 in_tangents=a_tan, out_tangents=b_tan)
+                 in_tangents=a_tan, out_tangents=b_tan, pointer=where)
 
 
 def _unit_rotations(doc, q: np.ndarray, accessor: int, where: str) -> np.ndarray:

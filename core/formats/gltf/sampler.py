@@ -43,6 +43,8 @@ class Curve:
         Key values; rotations w first (reordered from glTF's x, y, z, w), unit.
     in_tangents, out_tangents : ndarray, shape (k, w), optional
         ``CUBICSPLINE`` only (same component order as ``values``).
+    pointer : str
+        JSON pointer of the sampler in its file (``/animations/0/samplers/2``), for messages.
     """
 
     path: str
@@ -52,6 +54,7 @@ class Curve:
     values: np.ndarray
     in_tangents: np.ndarray | None = None
     out_tangents: np.ndarray | None = None
+    pointer: str = ""
 
     def evaluate(self, times: np.ndarray) -> np.ndarray:
         """Values at ``times`` (time codes, shape (m,)) -> shape (m, w)."""
