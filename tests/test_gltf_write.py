@@ -307,3 +307,16 @@ def test_writing_onto_a_meshopt_source_is_refused_and_harms_nothing(tmp_path):
         keybake.save(anim, str(out))
     assert "EXT_meshopt_compression" in e.value.what and not out.exists()
     assert sorted(os.listdir(tmp_path)) == ["packed.gltf"]
+
+
+def test_cubicspline_tangents_reproduce_constant_velocity_between_samples(tmp_path):
+    """Walk moves 1 unit in x over 1 s at constant speed: the written Hermite spline must too."""
+    anim = keybake.resample(quiet_load(fx("two_clips.gltf")), fps=30).replace(source_path=None)  # Walk alone
+    out = str(tmp_path / "walk.gltf")
+    keybake.save(anim, out, gltf_interpolation="cubicspline")
+    (interp, inputs, outputs), = [v for k, v in channel_curves(out).items() if k[1] == "translation"]
+    assert interp == "CUBICSPLINE"
+    seconds = np.linspace(0, 1, 1001)
+    got = np.array([spec_sample(interp, inputs, outputs, t) for t in seconds])
+    np.testing.assert_allclose(got[:, 0], seconds, atol=1e-6)
+    np.testing.assert_allclose(got[:, 1:], 0, atol=1e-12)
