@@ -320,3 +320,16 @@ def test_cubicspline_tangents_reproduce_constant_velocity_between_samples(tmp_pa
     got = np.array([spec_sample(interp, inputs, outputs, t) for t in seconds])
     np.testing.assert_allclose(got[:, 0], seconds, atol=1e-6)
     np.testing.assert_allclose(got[:, 1:], 0, atol=1e-12)
+
+
+def test_tracks_that_would_share_a_node_get_their_own(tmp_path, gltf_validator):
+    """/A/X is not parented to /A (USD resetXformStack) so it becomes a root node X, beside /X."""
+    tracks = [keybake.Track(name="/A", times=[0.0, 1.0]), keybake.Track(name="/A/X", times=[0.0, 1.0]),
+              keybake.Track(name="/X", times=[0.0, 2.0], translation=[[0, 0, 0], [1, 0, 0]]),
+              keybake.Track(name="/P", parent="/Q", times=[0.0]), keybake.Track(name="/Q", parent="/P", times=[0.0])]
+    out = str(tmp_path / "shared.glb")
+    keybake.save(keybake.Animation(tracks=tracks), out)
+    gltf_validator.assert_valid(out)
+    back = quiet_load(out)
+    # the parent cycle P -> Q -> P is cut where it closes: Q becomes a root, P its child
+    assert sorted(t.name for t in back.tracks) == ["/A", "/Q", "/Q/P", "/X", "/X_1"]

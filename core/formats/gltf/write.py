@@ -193,21 +193,30 @@ def _nodes_asset(animation, tracks, keys: _Keys):
         return index[key]
 
     placed: dict = {}
+    owned: set = set()  # nodes that carry a track: a second track never shares one
+    visiting: set = set()
 
     def place(track) -> int:
         if track.label in placed:
             return placed[track.label]
+        visiting.add(track.label)
         parts = components(track)
         parent = by_label.get(track.parent) if track.parent else None
-        if parent is not None:
+        if parent is not None and (parent.label in placed or parent.label not in visiting):  # cut a parent cycle
             head, pparts = place(parent), components(parent)
             rest = parts[len(pparts):] if parts[:len(pparts)] == pparts and len(parts) > len(pparts) else parts[-1:]
         else:
             # an ancestor track it is not parented to (USD resetXformStack): a root node
             nested = any(_is_track(by_label, parts[:k]) for k in range(1, len(parts)))
             head, rest = None, (parts[-1:] if nested else parts)
-        for name in rest:
+        for name in rest[:-1]:
             head = add(head, name)
+        name, n = rest[-1], 0
+        while index.get((head, name)) in owned:
+            n += 1
+            name = f"{rest[-1]}_{n}"
+        head = add(head, name)
+        owned.add(head)
         placed[track.label] = head
         return head
 
