@@ -12,7 +12,8 @@ installed on first use into a per-user cache folder
 (``~/.cache/keybake-tests/node_modules``, or ``$KEYBAKE_TEST_CACHE``), so a
 fresh CI machine needs only node and npm; where either is missing the tests
 that need it are skipped with that reason.  Installing takes about a second
-from the npm registry (measured: ``npm install gltf-validator``, 1.1 s wall).
+from the npm registry (measured: ``npm install gltf-validator``, 0.8-1.1 s
+wall); one node process then serves the whole session.
 """
 from __future__ import annotations
 
@@ -33,26 +34,37 @@ FIXTURES = os.path.join(ROOT, "fixtures", "gltf")
 VALIDATOR_VERSION = "2.0.0-dev.3.10"
 CACHE = os.environ.get("KEYBAKE_TEST_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "keybake-tests")
 
-# Validates every path given on the command line; prints one JSON report per file.
+# A long-lived validator process: reads one JSON list of paths per line on stdin and
+# answers one JSON line {path: issues} per request (node starts once per session).
 _SCRIPT = r"""
 const fs = require('fs');
 const path = require('path');
+const readline = require('readline');
 const validator = require('gltf-validator');
-(async () => {
-  const out = {};
-  for (const file of process.argv.slice(2)) {
-    const data = new Uint8Array(fs.readFileSync(file));
-    const report = await validator.validateBytes(data, {
-      uri: path.basename(file), maxIssues: 100,
-      externalResourceFunction: (uri) => new Promise((resolve, reject) => {
-        fs.readFile(path.resolve(path.dirname(file), decodeURIComponent(uri)),
-                    (err, d) => err ? reject(err.toString()) : resolve(new Uint8Array(d)));
-      }),
-    });
-    out[file] = report.issues;
-  }
-  process.stdout.write(JSON.stringify(out));
-})().catch((e) => { console.error(String(e)); process.exit(3); });
+async function validate(file) {
+  const data = new Uint8Array(fs.readFileSync(file));
+  const report = await validator.validateBytes(data, {
+    uri: path.basename(file), maxIssues: 100,
+    externalResourceFunction: (uri) => new Promise((resolve, reject) => {
+      fs.readFile(path.resolve(path.dirname(file), decodeURIComponent(uri)),
+                  (err, d) => err ? reject(err.toString()) : resolve(new Uint8Array(d)));
+    }),
+  });
+  return report.issues;
+}
+const lines = readline.createInterface({input: process.stdin});
+let queue = Promise.resolve();
+lines.on('line', (line) => {
+  queue = queue.then(async () => {
+    const out = {};
+    try {
+      for (const file of JSON.parse(line)) out[file] = await validate(file);
+    } catch (e) {
+      out.error = String(e);
+    }
+    process.stdout.write(JSON.stringify(out) + '\n');
+  });
+});
 """
 
 
@@ -61,18 +73,34 @@ def fx(name: str) -> str:
 
 
 class Validator:
-    """Runs the Khronos glTF-Validator (node) on files."""
+    """The Khronos glTF-Validator in one node process, fed file paths."""
 
     def __init__(self, folder: str):
         self.folder = folder
         self.script = os.path.join(folder, "validate.js")
+        self._proc = None
+
+    def _process(self):
+        if self._proc is None or self._proc.poll() is not None:
+            self._proc = subprocess.Popen(["node", self.script], cwd=self.folder, stdin=subprocess.PIPE,
+                                          stdout=subprocess.PIPE, text=True)
+        return self._proc
+
+    def close(self) -> None:
+        if self._proc is not None and self._proc.poll() is None:
+            self._proc.stdin.close()
+            self._proc.wait(timeout=30)
 
     def reports(self, *paths) -> dict:
         """``{path: issues}`` with the validator's counts and messages."""
-        proc = subprocess.run(["node", self.script, *map(str, paths)], capture_output=True, text=True,
-                              cwd=self.folder, timeout=300)
-        assert proc.returncode == 0, proc.stderr
-        return json.loads(proc.stdout)
+        proc = self._process()
+        proc.stdin.write(json.dumps([str(p) for p in paths]) + "\n")
+        proc.stdin.flush()
+        line = proc.stdout.readline()
+        assert line, "the glTF-Validator process ended without answering"
+        out = json.loads(line)
+        assert "error" not in out, out.get("error")
+        return out
 
     def errors(self, path) -> list:
         """The error messages (severity 0) the validator reports for ``path``."""
@@ -105,9 +133,11 @@ def install_validator() -> Validator:
 
 
 @pytest.fixture(scope="session")
-def gltf_validator() -> Validator:
-    """Session-wide Khronos glTF-Validator (installed with npm on first use)."""
-    return install_validator()
+def gltf_validator():
+    """Session-wide Khronos glTF-Validator (installed with npm on first use; one node process)."""
+    validator = install_validator()
+    yield validator
+    validator.close()
 
 
 # -- an independent glTF parser ----------------------------------------------

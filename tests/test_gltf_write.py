@@ -333,3 +333,16 @@ def test_tracks_that_would_share_a_node_get_their_own(tmp_path, gltf_validator):
     back = quiet_load(out)
     # the parent cycle P -> Q -> P is cut where it closes: Q becomes a root, P its child
     assert sorted(t.name for t in back.tracks) == ["/A", "/Q", "/Q/P", "/X", "/X_1"]
+
+
+def test_the_validator_does_catch_a_broken_output(tmp_path, gltf_validator):
+    """The oracle can fail: a written file with a wrong sampler-input max is reported."""
+    out = tmp_path / "good.gltf"
+    keybake.save(quiet_load(fx("split.gltf")).replace(source_path=None), str(out))
+    gltf_validator.assert_valid(str(out))
+    doc = json.loads(out.read_text())
+    doc["accessors"][doc["animations"][0]["samplers"][0]["input"]]["max"] = [99.0]
+    bad = tmp_path / "bad.gltf"
+    bad.write_text(json.dumps(doc))
+    errors = gltf_validator.errors(str(bad))
+    assert errors and any("ACCESSOR_MAX_MISMATCH" in e for e in errors)
