@@ -43,6 +43,8 @@ def test_sanitised_unique_prim_paths_and_nearest_animated_parent():
         "/Scene_Root/arm_L/twin_1": (4, "twin"), "/Scene_Root/arm_L/node2/_9_finger": (5, "9 finger")}
     from pxr import Sdf
     assert all(Sdf.Path.IsValidPathString(t.name) for t in anim.tracks)
+    # inspect prints Track.source: the node and its original name
+    assert anim.track("/Scene_Root/arm_L/node2/_9_finger").source == "glTF node 5 '9 finger': scale STEP"
 
 
 def test_rest_channels_union_times_and_tcps():

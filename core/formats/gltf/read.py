@@ -13,8 +13,9 @@ Each animated node becomes one :class:`~keybake.model.Track`:
 * ``origin`` -- a :class:`~keybake.formats.gltf.sampler.GltfOrigin`, the
   sampler semantics (STEP, LINEAR/slerp, CUBICSPLINE) for ``--method source``.
 
-The mapping from track names to node indices and the file's animations are
-recorded in ``Animation.metadata["gltf"]`` (``{"nodes": {track: {"node": i,
+The mapping from track names to node indices is in each ``Track.source``
+(``glTF node 3 'arm.L': rotation LINEAR``, which ``inspect`` prints) and,
+with the file's animations, in ``Animation.metadata["gltf"]`` (``{"nodes": {track: {"node": i,
 "name": original}}, "animations": [...], "baked": [indices]}``).  glTF is
 Y-up in metres: the metadata states ``upAxis = "Y"``, ``metersPerUnit = 1``.
 """
@@ -65,9 +66,11 @@ def read_gltf(path: str, *, label: str | None = None, animation=None, tcps: floa
         while parent is not None and parent not in curves:
             parent = parents[parent]
         kinds = ", ".join(f"{c.path} {c.interpolation}" for c in origin.curves)
+        original = doc.gltf.nodes[node].name
+        named = f"node {node}" + ("" if original is None else f" {original!r}")
         try:
             tracks.append(Track(name=paths[node], times=times, translation=t, rotation=r, scale=s,
-                                parent=None if parent is None else paths[parent], source=f"gltf: {kinds}",
+                                parent=None if parent is None else paths[parent], source=f"glTF {named}: {kinds}",
                                 origin=origin))
         except KeybakeError as e:  # e.g. a zero scale: point at the sampler that holds it
             curve = origin.curve(e.channel) if e.channel else None
