@@ -28,3 +28,13 @@ def test_committed_fixtures_are_what_make_fixtures_writes(tmp_path):
     assert made == sorted(f for f in os.listdir(FIXTURES) if f.endswith((".gltf", ".glb", ".bin")))
     for name in made:
         assert filecmp.cmp(tmp_path / name, os.path.join(FIXTURES, name), shallow=False), name
+
+
+def test_validator_fixture_skips_with_a_reason_without_node(monkeypatch):
+    import pytest
+
+    import gltfhelpers
+
+    monkeypatch.setattr(gltfhelpers.shutil, "which", lambda tool: None if tool == "node" else "/usr/bin/" + tool)
+    with pytest.raises(pytest.skip.Exception, match="node is not on PATH"):
+        gltfhelpers.install_validator()
