@@ -282,7 +282,8 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
 
 # -- the built-in formats: one registration line each ------------------------------
 
-from . import json_format, usd  # noqa: E402
+from . import gltf, json_format, usd  # noqa: E402
 
 register(json_format.FORMAT)
 register(usd.FORMAT)
+register(gltf.FORMAT)
