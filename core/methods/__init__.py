@@ -1,0 +1,1 @@
+"""Interpolation methods (the spline methods live here until keybake.methods lands)."""
