@@ -1,0 +1,152 @@
+"""``screw-spline``: a C2 rigid-motion spline whose special case is ScLERP.
+
+It is the rotation spline of :mod:`cubic` transferred to rigid motions by
+dual numbers (the principle of transference): on interval i the pose is
+
+    G(t) = G_i · exp(φ̂_i(τ)),   φ̂_i(τ) = ĉ1 τ + ĉ2 τ² + ĉ3 τ³,   τ = t − t_i,
+
+where ``φ̂ = φ + ε ρ`` is a dual vector (se(3) coordinates: rotation vector φ,
+translational part ρ), ``ξ̂_i = log(G_i⁻¹ G_{i+1})`` the screw of interval i,
+and every formula of the rotation spline — the Jacobian ``J_r(φ̂)``, its
+inverse, the acceleration term, the block-tridiagonal system and its
+fixed-point iteration — is evaluated in dual arithmetic.  The real part of
+everything is exactly the rotation spline, the dual part carries the
+translation, so rotation and translation stay coupled: keys on one screw
+motion give ``φ̂_i(τ) = τ ξ̂`` (the ScLERP), and keys that all turn about one
+hinge keep every point on its circle.  Body twist ``V̂ = J_r(φ̂) φ̂̇`` is
+continuous, and so is its derivative (C2).  Scale: not-a-knot cubic, as in
+``cubic``.  Derivation and references: docs/methods-splines.md.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
+from .cubic import interval_rotvecs, quat_multiply_into, rotation_coefficients, spline_rates
+from .spline_support import (
+    acceleration_term, horner, horner_derivative, interval_lengths, jacobian_coefficients,
+    not_a_knot_coefficients, quat_from_rotvec,
+)
+
+__all__ = ["prepare_screw_spline", "evaluate_screw_spline", "derivative_screw_spline", "se3_log_translation"]
+
+#: The screw spline iterates to a tighter tolerance than scipy's 1e-9.
+SCREW_MAX_ITER = 50
+SCREW_TOL = 1e-13
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def se3_log_translation(phi, t) -> np.ndarray:
+    """ρ with ``J_l(φ) ρ = t``: ``ρ = t − ½ φ×t + γ φ×(φ×t)`` (the se(3) log's translational part)."""
+    gamma = jacobian_coefficients(_dot(phi, phi), 0)["gamma"][:, None]
+    c = np.cross(phi, t)
+    return t - 0.5 * c + gamma * np.cross(phi, c)
+
+
+def prepare_screw_spline(times, rotation, translation, scale, offsets) -> dict:
+    """Per-interval tables of ``screw-spline`` for concatenated keys."""
+    times = np.asarray(times, dtype=np.float64)
+    offsets = np.asarray(offsets, dtype=np.intp)
+    rotation = np.ascontiguousarray(rotation, dtype=np.float64)
+    translation = np.asarray(translation, dtype=np.float64)
+    dt, valid = interval_lengths(times, offsets)
+    r = interval_rotvecs(rotation, valid)
+    rho = np.zeros_like(r)
+    iv = np.flatnonzero(valid)
+    local = quat_rotate(quat_conjugate(rotation[iv]), translation[iv + 1] - translation[iv])
+    rho[iv] = se3_log_translation(r[iv], local)
+    w, w_d = spline_rates(r, rho, dt, valid, offsets, max_iter=SCREW_MAX_ITER, tol=SCREW_TOL)
+    (c1, c2, c3), (d1, d2, d3) = rotation_coefficients(r, rho, w, w_d, dt, valid)
+    return dict(q=rotation, p=np.ascontiguousarray(translation), c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
+                dt=dt, poly=not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets))
+
+
+def _poly(state, names, i0, tau):
+    c1, c2, c3 = (np.take(state[n], i0, axis=0) for n in names)
+    tc = tau[:, None]
+    value = ((c3 * tc + c2) * tc + c1) * tc
+    rate = (3.0 * c3 * tc + 2.0 * c2) * tc + c1
+    accel = 6.0 * c3 * tc + 2.0 * c2
+    return value, rate, accel
+
+
+def _alpha_beta(phi):
+    """α = (1 − cos θ)/θ², β = (θ − sin θ)/θ³ per sample, accurate for every θ."""
+    s = _dot(phi, phi)
+    theta = np.sqrt(s)
+    alpha = 0.5 * np.sinc(theta / (2.0 * np.pi)) ** 2
+    small = theta < 0.1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.where(small, 1 / 6 - s * (1 / 120 - s * (1 / 5040 - s * (1 / 362880 - s / 39916800))),
+                        (theta - np.sin(theta)) / (s * theta))
+    return alpha, beta
+
+
+def evaluate_screw_spline(state, i0, u, out_t, out_r, out_s) -> None:
+    """Fill (m, 3/4/3) buffers at samples ``(i0, u)``."""
+    tau = u * np.take(state["dt"], i0)
+    tc = tau[:, None]
+
+    def value(names):
+        c1, c2, c3 = (np.take(state[n], i0, axis=0) for n in names)
+        out = c3 * tc
+        out += c2
+        out *= tc
+        out += c1
+        out *= tc
+        return out
+
+    phi, rho = value(("c1", "c2", "c3")), value(("d1", "d2", "d3"))
+    q0 = np.take(state["q"], i0, axis=0)
+    quat_multiply_into(q0, quat_from_rotvec(phi), out_r)
+    alpha, beta = _alpha_beta(phi)
+    c = np.cross(phi, rho)
+    local = rho + alpha[:, None] * c  # J_l(φ) ρ: the translation of exp(φ̂)
+    local += beta[:, None] * np.cross(phi, c)
+    out_t[...] = quat_rotate(q0, local)
+    out_t += np.take(state["p"], i0, axis=0)
+    out_s[...] = horner(np.take(state["poly"], i0, axis=0), tau)
+
+
+def _dual_right_jacobian_apply(phi, rho, v, v_d):
+    """``J_r(φ + ερ)(v + ε v_d)`` -> (real, dual), with ``J_r = I − α[·]× + β[·]×²`` in dual numbers."""
+    s = _dot(phi, phi)
+    co = jacobian_coefficients(s, 1)
+    a, b = co["alpha"][:, None], co["beta"][:, None]
+    sd = (2.0 * _dot(phi, rho))[:, None]
+    c = np.cross(phi, v)
+    cc = np.cross(phi, c)
+    real = v - a * c + b * cc
+    c_d = np.cross(rho, v) + np.cross(phi, v_d)
+    cc_d = np.cross(rho, c) + np.cross(phi, c_d)
+    dual = v_d - (co["alpha1"][:, None] * sd * c + a * c_d) + (co["beta1"][:, None] * sd * cc + b * cc_d)
+    return real, dual
+
+
+def derivative_screw_spline(state, i0, u, order: int):
+    """Linear (m, 3) and parent-frame angular (m, 3) velocity (order 1) or acceleration (order 2), per time code.
+
+    The body twist is ``V̂ = ω_b + ε v_b = J_r(φ̂) φ̂̇`` and its derivative
+    ``J_r(φ̂) φ̂̈ + (d/dt J_r(φ̂)) φ̂̇``; in the parent frame ``ω = R ω_b``,
+    ``ṗ = R v_b``, ``ω̇ = R ω̇_b``, ``p̈ = R (v̇_b + ω_b × v_b)``.
+    """
+    tau = u * np.take(state["dt"], i0)
+    phi, phid, phidd = _poly(state, ("c1", "c2", "c3"), i0, tau)
+    rho, rhod, rhodd = _poly(state, ("d1", "d2", "d3"), i0, tau)
+    q = quat_multiply(np.take(state["q"], i0, axis=0), quat_from_rotvec(phi))
+    w_b, v_b = _dual_right_jacobian_apply(phi, rho, phid, rhod)
+    if order == 1:
+        return quat_rotate(q, v_b), quat_rotate(q, w_b)
+    j_real, j_dual = _dual_right_jacobian_apply(phi, rho, phidd, rhodd)
+    nl_real, nl_dual = acceleration_term(phi, phid, rho, rhod)
+    wd_b, vd_b = j_real + nl_real, j_dual + nl_dual
+    return quat_rotate(q, vd_b + np.cross(w_b, v_b)), quat_rotate(q, wd_b)
+
+
+def scale_derivative(state, i0, u, order: int) -> np.ndarray:
+    """Scale rate (m, 3) of the not-a-knot scale spline."""
+    tau = u * np.take(state["dt"], i0)
+    return horner_derivative(np.take(state["poly"], i0, axis=0), tau, order)
