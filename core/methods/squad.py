@@ -1,0 +1,114 @@
+"""``squad``: Shoemake's spherical quadrangle, C1 on uneven key times.
+
+Rotation on interval i (keys i, i+1, parameter u in [0, 1]):
+
+    squad(u) = slerp(slerp(q_i, q_{i+1}, u), slerp(s_i, s_{i+1}, u), 2u(1 − u))
+
+with one inner point per key ``s_i = q_i exp(a_i)``.  With the quaternion
+logs to the neighbours ``L⁺ = log(q_i⁻¹ q_{i+1})``, ``L⁻ = log(q_i⁻¹ q_{i−1})``
+and the interval lengths ``h⁻ = t_i − t_{i−1}``, ``h⁺ = t_{i+1} − t_i``, the
+left and right time derivatives at the key are ``−(L⁻ + 2a)/h⁻`` and
+``(L⁺ + 2a)/h⁺`` (in the body frame of q_i); equating them gives the only
+inner point that makes squad C1 on uneven times,
+
+    a_i = −(h⁻ L⁺ + h⁺ L⁻) / (2 (h⁻ + h⁺)),
+
+and the key's angular velocity (parent-frame q_i-rotated) is then the central
+difference ``2 (L⁺ − L⁻)/(t_{i+1} − t_{i−1})``.  For even spacing a_i is
+Shoemake's ``−(L⁺ + L⁻)/4`` (uniform-time squad is C1 only for even spacing).
+First and last keys: ``s = q`` (a = 0), i.e. the end interval's chord rate.
+
+Translation and scale: cubic Hermite with the same central-difference
+tangents ``m_i = (p_{i+1} − p_{i−1})/(t_{i+1} − t_{i−1})`` (uniform Catmull-Rom
+for even spacing, its time-parameterised form for uneven spacing; not
+centripetal, which reparameterises by distance and would break C1 in time),
+chord tangents at the ends.  Each sample depends on keys i−1 … i+2 only.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..quaternion import quat_conjugate, quat_multiply, quat_slerp
+from .spline_support import (
+    cubic_hermite_coefficients, horner, horner_derivative, interval_lengths, quat_from_rotvec,
+    rotvec_from_quat, track_of_key,
+)
+
+__all__ = ["prepare_squad", "evaluate_squad", "derivative_squad"]
+
+#: Step in u of the central differences of squad's rotation derivatives.
+FD_STEP = (1e-3, 2e-3)
+
+
+def _log_to(q, i, j):
+    """Quaternion logs (half rotation vectors) ``log(q_i⁻¹ q_j)`` on the short way."""
+    rel = quat_multiply(quat_conjugate(q[i]), q[j])
+    rel[rel[:, 0] < 0] *= -1.0
+    return 0.5 * rotvec_from_quat(rel)
+
+
+def _interior(offsets, K):
+    tr = track_of_key(offsets)
+    k = np.arange(K)
+    return np.flatnonzero((k > offsets[:-1][tr]) & (k < offsets[1:][tr] - 1))
+
+
+def prepare_squad(times, rotation, translation, scale, offsets) -> dict:
+    """Inner points and Hermite tables of ``squad`` for concatenated keys."""
+    times = np.asarray(times, dtype=np.float64)
+    offsets = np.asarray(offsets, dtype=np.intp)
+    q = np.ascontiguousarray(rotation, dtype=np.float64)
+    K = len(times)
+    dt, valid = interval_lengths(times, offsets)
+    inner = q.copy()
+    mid = _interior(offsets, K)
+    values = np.concatenate([translation, scale], axis=1).astype(np.float64)
+    slopes = np.zeros_like(values)
+    iv = np.flatnonzero(valid)
+    chord = np.zeros_like(values)
+    chord[iv] = (values[iv + 1] - values[iv]) / dt[iv][:, None]
+    slopes[iv] = chord[iv]  # first keys (and every key before the interior rule below)
+    last = offsets[1:][np.diff(offsets) > 1] - 1
+    slopes[last] = chord[last - 1]
+    if len(mid):
+        hm, hp = dt[mid - 1][:, None], dt[mid][:, None]
+        a = -(hm * _log_to(q, mid, mid + 1) + hp * _log_to(q, mid, mid - 1)) / (2.0 * (hm + hp))
+        inner[mid] = quat_multiply(q[mid], quat_from_rotvec(2.0 * a))
+        slopes[mid] = (values[mid + 1] - values[mid - 1]) / (hm + hp)
+    return dict(q=q, s=inner, dt=dt, poly=cubic_hermite_coefficients(values, slopes, dt, valid))
+
+
+def _squad_rotation(state, i0, i1, u):
+    outer = quat_slerp(state["q"][i0], state["q"][i1], u, shortest_path=False)
+    inner = quat_slerp(state["s"][i0], state["s"][i1], u, shortest_path=False)
+    return quat_slerp(outer, inner, 2.0 * u * (1.0 - u), shortest_path=False)
+
+
+def evaluate_squad(state, i0, i1, u, out_t, out_r, out_s) -> None:
+    """Fill (m, 3/4/3) buffers at samples ``(i0, i1, u)``."""
+    out_r[...] = _squad_rotation(state, i0, i1, u)
+    ts = horner(np.take(state["poly"], i0, axis=0), u * np.take(state["dt"], i0))
+    out_t[...] = ts[:, :3]
+    out_s[...] = ts[:, 3:]
+
+
+def derivative_squad(state, i0, i1, u, order: int):
+    """Linear (m, 3) and parent-frame angular (m, 3) velocity or acceleration per time code.
+
+    Translation: the Hermite polynomial's derivative.  Rotation: 5-point
+    central differences in u of the interval's closed form (which is smooth
+    past u = 0 and 1, so no one-sided stencil is needed), then
+    ``ω = 2 vec(q̇ q̄)`` and ``ω̇ = 2 vec(q̈ q̄)``; accurate to about 1e-10.
+    """
+    dt = np.take(state["dt"], i0)
+    linear = horner_derivative(np.take(state["poly"], i0, axis=0), u * dt, order)[:, :3]
+    h = FD_STEP[order - 1]
+    f = [_squad_rotation(state, i0, i1, u + k * h) for k in (-2, -1, 0, 1, 2)]
+    if order == 1:
+        dq = (f[0] - 8.0 * f[1] + 8.0 * f[3] - f[4]) / (12.0 * h)
+    else:
+        dq = (-f[0] + 16.0 * f[1] - 30.0 * f[2] + 16.0 * f[3] - f[4]) / (12.0 * h * h)
+    safe = np.where(dt > 0, dt, 1.0) ** order
+    dq = dq / safe[:, None]
+    dq[dt == 0] = 0.0
+    return linear, 2.0 * quat_multiply(dq, quat_conjugate(f[2]))[:, 1:]
