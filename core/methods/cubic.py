@@ -36,6 +36,9 @@ __all__ = ["spline_rates", "rotation_coefficients", "prepare_cubic", "evaluate_c
 #: scipy RotationSpline's iteration limits (kept so that scipy is the oracle).
 MAX_ITER = 10
 TOL = 1e-9
+#: Newton's method (for tracks where scipy's passes do not converge, and the screw spline).
+NEWTON_MAX_ITER = 30
+NEWTON_TOL = 1e-12
 
 
 def _mv(m, v):
@@ -55,7 +58,7 @@ def _dual_mv(m, md, v, vd):
     return real, dual
 
 
-def spline_rates(r, r_d, dt, valid, offsets, *, max_iter=MAX_ITER, tol=TOL):
+def spline_rates(r, r_d, dt, valid, offsets, *, newton=False, max_iter=MAX_ITER, tol=TOL):
     """Body angular rates at every key of the C2 rotation spline (dual if ``r_d``).
 
     Parameters
@@ -66,11 +69,23 @@ def spline_rates(r, r_d, dt, valid, offsets, *, max_iter=MAX_ITER, tol=TOL):
     dt, valid : ndarray, shape (K,)
         Interval lengths and the mask of real intervals (:func:`interval_lengths`).
     offsets : ndarray, shape (tracks + 1,)
+    newton : bool
+        False: scipy's fixed-point passes (``x ← M⁻¹(b0 − a(x))``, at most
+        ``max_iter``, scipy's own stopping test, scipy's last pass kept when
+        the test is not met), so scipy is the oracle; a track whose passes
+        diverge (scipy returns rates of 1e145 or NaN there) is solved by
+        Newton's method instead, from the same start.  True: Newton's method for every
+        track.  The dual part, linear in the dual rates, then takes one
+        solve with the Newton matrix (so ``r_d`` needs ``newton=True``).
 
     Returns
     -------
     w, w_d : ndarray, shape (K, 3)
         ω at each key (w_d None for real input).
+    failed : ndarray of int
+        Tracks where neither method converged to finite rates (near-half-turn
+        steps at very uneven times); their interior rates are the C1
+        estimate ``(r_{k−1} + r_k)/(h_{k−1} + h_k)``.
     """
     dual = r_d is not None
     K = len(r)
@@ -92,7 +107,7 @@ def spline_rates(r, r_d, dt, valid, offsets, *, max_iter=MAX_ITER, tol=TOL):
     k = np.arange(K)
     rows = np.flatnonzero((k > lo) & (k < hi))
     if len(rows) == 0:
-        return w, w_d
+        return w, w_d, np.zeros(0, np.intp)
     L, R = rows - 1, rows
     hL, hR = dt[L], dt[R]
     JL, JL_d = right_jacobian(r[L], r_d[L] if dual else None)
@@ -117,30 +132,104 @@ def spline_rates(r, r_d, dt, valid, offsets, *, max_iter=MAX_ITER, tol=TOL):
     seg = np.flatnonzero(np.r_[True, row_track[1:] != row_track[:-1]])
     seg_len = np.diff(np.r_[seg, len(rows)])
     local = np.r_[0, np.cumsum(seg_len)[:-1]]
-    system = RaggedBlockTridiagonal(lower, diag, upper, local, seg_len)
     x = w[rows].copy()
-    x_d = w_d[rows].copy() if dual else None
-    active = np.ones(len(seg), bool)
-    for _ in range(max_iter):
-        rd, rd_d = _dual_mv(AL, AL_d, x, x_d)
-        nl, nl_d = acceleration_term(r[L], rd, r_d[L] if dual else None, rd_d)
-        xn = system.solve((b0 - nl)[:, :, None])[:, :, 0]
-        bad = np.any(np.abs(xn - x) >= tol * (1.0 + np.abs(xn)), axis=1)
+    rL = r[L]
+    start = x.copy()
+    with np.errstate(all="ignore"):  # a diverging track is detected below, not warned about here
+        active = np.ones(len(seg), bool)
+        if not newton:
+            system = RaggedBlockTridiagonal(lower, diag, upper, local, seg_len)
+            active = _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol)
+            redo = np.repeat(active, seg_len)
+            x[redo] = start[redo]
+        if newton or active.any():
+            system, converged = _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active,
+                                        NEWTON_MAX_ITER, NEWTON_TOL)
+            active &= ~converged
+    ok = ~active & np.logical_and.reduceat(np.isfinite(x).all(axis=1), seg)
+    x_d = None
+    if dual:  # the dual part of the system is linear in the dual rates: one solve with the Newton matrix
+        rd = _mv(AL, x)
+        g = _mv(AL_d, x)
+        nl_d = acceleration_term(rL, rd, r_d[L], g)[1]
+        rhs = system.matvec_offdiagonal(lower_d, upper_d, x[:, :, None])[:, :, 0] - b0_d + nl_d
+        x_d = -system.solve(rhs[:, :, None])[:, :, 0]
+        ok &= np.logical_and.reduceat(np.isfinite(x_d).all(axis=1), seg)
+    failed = np.repeat(~ok, seg_len)
+    if failed.any():
+        x[failed] = ((r[L] + r[R]) / (hL + hR)[:, None])[failed]
         if dual:
-            rhs = (b0_d - nl_d)[:, :, None] - system.matvec_offdiagonal(lower_d, upper_d, xn[:, :, None])
-            xn_d = system.solve(rhs)[:, :, 0]
-            bad |= np.any(np.abs(xn_d - x_d) >= tol * (1.0 + np.abs(xn_d)), axis=1)
-        live = np.repeat(active, seg_len)
-        x[live] = xn[live]
-        if dual:
-            x_d[live] = xn_d[live]
-        active &= np.logical_or.reduceat(bad, seg)
-        if not active.any():
-            break
+            x_d[failed] = ((r_d[L] + r_d[R]) / (hL + hR)[:, None])[failed]
     w[rows] = x
     if dual:
         w_d[rows] = x_d
-    return w, w_d
+    return w, w_d, np.unique(row_track[failed])
+
+
+def _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol):
+    """scipy's passes ``x ← M⁻¹(b0 − a(x))``, each track stopping on its own test; updates ``x``.
+
+    Returns the (tracks,) mask of tracks whose passes diverged: the last
+    update is larger than the first, or a rate is non-finite.  A track that
+    merely has not met the 1e-9 test after ``max_iter`` passes keeps its last
+    pass, as scipy does.
+    """
+    active = np.ones(len(seg), bool)
+    first_step = last_step = None
+    for _ in range(max_iter):
+        xn = system.solve((b0 - acceleration_term(rL, _mv(AL, x))[0])[:, :, None])[:, :, 0]
+        delta = np.abs(xn - x)
+        bad = ~np.all(delta < tol * (1.0 + np.abs(xn)), axis=1)  # NaN counts as not converged
+        step = np.maximum.reduceat(np.where(np.isfinite(delta), delta, np.inf).max(axis=1), seg)
+        first_step = step if first_step is None else first_step
+        last_step = np.where(active, step, last_step if last_step is not None else step)
+        live = np.repeat(active, seg_len)
+        x[live] = xn[live]
+        active &= np.logical_or.reduceat(bad, seg)
+        if not active.any():
+            break
+    finite = np.logical_and.reduceat(np.isfinite(x).all(axis=1), seg)
+    return (active & (last_step > first_step)) | ~finite
+
+
+def _acceleration_jacobian(rL, AL, x):
+    """(n, 3, 3) derivative of ``a(x) = acceleration_term(r, A x)`` in x.
+
+    ``a`` is a quadratic form in ``v = A x``, so its derivative along e is
+    exactly ``(a(v + e) − a(v − e))/2`` (e scaled like v for rounding).
+    """
+    v = _mv(AL, x)
+    size = np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+    cols = []
+    for j in range(3):
+        e = np.zeros_like(v)
+        e[:, j] = size[:, 0]
+        cols.append((acceleration_term(rL, v + e)[0] - acceleration_term(rL, v - e)[0]) / (2.0 * size))
+    return np.stack(cols, axis=2) @ AL
+
+
+def _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active, max_iter, tol):
+    """Newton's method on ``M x + a(x) − b0 = 0`` (the same block-tridiagonal pattern); updates ``x``.
+
+    Only the ``active`` tracks are updated.  Returns the factored Newton
+    matrix at the solution (for the dual part) and the (tracks,) mask of
+    tracks that converged.
+    """
+    active = active.copy()
+    done = ~active
+    for _ in range(max_iter):
+        jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x), upper, local, seg_len)
+        residual = (jac.matvec_offdiagonal(lower, upper, x[:, :, None])[:, :, 0] + _mv(diag, x)
+                    + acceleration_term(rL, _mv(AL, x))[0] - b0)
+        step = jac.solve(residual[:, :, None])[:, :, 0]
+        live = np.repeat(active, seg_len)
+        x[live] -= step[live]
+        bad = ~np.all(np.abs(step) < tol * (1.0 + np.abs(x)), axis=1)
+        active &= np.logical_or.reduceat(bad, seg)
+        if not active.any():
+            break
+    jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x), upper, local, seg_len)
+    return jac, ~active & ~done
 
 
 def rotation_coefficients(r, r_d, w, w_d, dt, valid):
@@ -174,17 +263,22 @@ def interval_rotvecs(rotation, valid):
     return r
 
 
-def prepare_cubic(times, rotation, translation, scale, offsets) -> dict:
-    """Per-interval tables of ``cubic`` for concatenated keys (see module docstring)."""
+def prepare_cubic(keys) -> dict:
+    """Per-interval tables of ``cubic`` for concatenated keys (see module docstring).
+
+    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    """
+    times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     times = np.asarray(times, dtype=np.float64)
     offsets = np.asarray(offsets, dtype=np.intp)
     dt, valid = interval_lengths(times, offsets)
     r = interval_rotvecs(rotation, valid)
-    w, _ = spline_rates(r, None, dt, valid, offsets)
+    w, _, failed = spline_rates(r, None, dt, valid, offsets)
     (c1, c2, c3), _ = rotation_coefficients(r, None, w, None, dt, valid)
     poly = not_a_knot_coefficients(times, np.concatenate([translation, scale], axis=1), offsets)
     return dict(q=np.ascontiguousarray(rotation, dtype=np.float64), c1=c1, c2=c2, c3=c3, dt=dt,
-                poly=poly)
+                poly=poly, unconverged=failed)
 
 
 def quat_multiply_into(p, q, out) -> np.ndarray:
@@ -208,8 +302,9 @@ def _rotvec_at(state, i0, tau):
     return phi
 
 
-def evaluate_cubic(state, i0, u, out_t, out_r, out_s) -> None:
+def evaluate_cubic(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, u)`` (interval i0, parameter u in [0, 1])."""
+    i0, u = query.i0, query.u
     tau = u * np.take(state["dt"], i0)
     quat_multiply_into(np.take(state["q"], i0, axis=0), quat_from_rotvec(_rotvec_at(state, i0, tau)), out_r)
     ts = horner(np.take(state["poly"], i0, axis=0), tau)
@@ -217,7 +312,7 @@ def evaluate_cubic(state, i0, u, out_t, out_r, out_s) -> None:
     out_s[...] = ts[:, 3:]
 
 
-def derivative_cubic(state, i0, u, order: int):
+def derivative_cubic(state, query, order: int):
     """Linear (m, 3) and parent-frame angular (m, 3) velocity (order 1) or acceleration (order 2), per time code.
 
     scipy's ``RotationSpline(t, order)`` reports the body-frame rate; the
@@ -225,6 +320,7 @@ def derivative_cubic(state, i0, u, order: int):
     (``ω_parent = R ω_body``, and likewise for the acceleration because
     ``d/dt(R ω_b) = R(ω_b × ω_b + ω̇_b) = R ω̇_b``).
     """
+    i0, u = query.i0, query.u
     tau = u * np.take(state["dt"], i0)
     poly = np.take(state["poly"], i0, axis=0)
     linear = horner_derivative(poly, tau, order)[:, :3]

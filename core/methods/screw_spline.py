@@ -30,10 +30,6 @@ from .spline_support import (
 
 __all__ = ["prepare_screw_spline", "evaluate_screw_spline", "derivative_screw_spline", "se3_log_translation"]
 
-#: The screw spline iterates to a tighter tolerance than scipy's 1e-9.
-SCREW_MAX_ITER = 50
-SCREW_TOL = 1e-13
-
 
 def _dot(a, b):
     return np.einsum("ij,ij->i", a, b)
@@ -46,8 +42,13 @@ def se3_log_translation(phi, t) -> np.ndarray:
     return t - 0.5 * c + gamma * np.cross(phi, c)
 
 
-def prepare_screw_spline(times, rotation, translation, scale, offsets) -> dict:
-    """Per-interval tables of ``screw-spline`` for concatenated keys."""
+def prepare_screw_spline(keys) -> dict:
+    """Per-interval tables of ``screw-spline`` for concatenated keys.
+
+    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    """
+    times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     times = np.asarray(times, dtype=np.float64)
     offsets = np.asarray(offsets, dtype=np.intp)
     rotation = np.ascontiguousarray(rotation, dtype=np.float64)
@@ -58,10 +59,11 @@ def prepare_screw_spline(times, rotation, translation, scale, offsets) -> dict:
     iv = np.flatnonzero(valid)
     local = quat_rotate(quat_conjugate(rotation[iv]), translation[iv + 1] - translation[iv])
     rho[iv] = se3_log_translation(r[iv], local)
-    w, w_d = spline_rates(r, rho, dt, valid, offsets, max_iter=SCREW_MAX_ITER, tol=SCREW_TOL)
+    w, w_d, failed = spline_rates(r, rho, dt, valid, offsets, newton=True)
     (c1, c2, c3), (d1, d2, d3) = rotation_coefficients(r, rho, w, w_d, dt, valid)
     return dict(q=rotation, p=np.ascontiguousarray(translation), c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
-                dt=dt, poly=not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets))
+                dt=dt, poly=not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets),
+                unconverged=failed)
 
 
 def _poly(state, names, i0, tau):
@@ -85,8 +87,9 @@ def _alpha_beta(phi):
     return alpha, beta
 
 
-def evaluate_screw_spline(state, i0, u, out_t, out_r, out_s) -> None:
+def evaluate_screw_spline(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, u)``."""
+    i0, u = query.i0, query.u
     tau = u * np.take(state["dt"], i0)
     tc = tau[:, None]
 
@@ -126,13 +129,14 @@ def _dual_right_jacobian_apply(phi, rho, v, v_d):
     return real, dual
 
 
-def derivative_screw_spline(state, i0, u, order: int):
+def derivative_screw_spline(state, query, order: int):
     """Linear (m, 3) and parent-frame angular (m, 3) velocity (order 1) or acceleration (order 2), per time code.
 
     The body twist is ``V̂ = ω_b + ε v_b = J_r(φ̂) φ̂̇`` and its derivative
     ``J_r(φ̂) φ̂̈ + (d/dt J_r(φ̂)) φ̂̇``; in the parent frame ``ω = R ω_b``,
     ``ṗ = R v_b``, ``ω̇ = R ω̇_b``, ``p̈ = R (v̇_b + ω_b × v_b)``.
     """
+    i0, u = query.i0, query.u
     tau = u * np.take(state["dt"], i0)
     phi, phid, phidd = _poly(state, ("c1", "c2", "c3"), i0, tau)
     rho, rhod, rhodd = _poly(state, ("d1", "d2", "d3"), i0, tau)
@@ -145,8 +149,3 @@ def derivative_screw_spline(state, i0, u, order: int):
     wd_b, vd_b = j_real + nl_real, j_dual + nl_dual
     return quat_rotate(q, vd_b + np.cross(w_b, v_b)), quat_rotate(q, wd_b)
 
-
-def scale_derivative(state, i0, u, order: int) -> np.ndarray:
-    """Scale rate (m, 3) of the not-a-knot scale spline."""
-    tau = u * np.take(state["dt"], i0)
-    return horner_derivative(np.take(state["poly"], i0, axis=0), tau, order)

@@ -170,7 +170,8 @@ def rotvec_from_quat(q) -> np.ndarray:
     v = q[:, 1:]
     s = np.linalg.norm(v, axis=1)
     angle = 2.0 * np.arctan2(s, q[:, 0])
-    scale = np.where(s > 0, angle / np.where(s > 0, s, 1.0), 2.0 / q[:, 0])
+    w = q[:, 0]
+    scale = np.where(s > 0, angle / np.where(s > 0, s, 1.0), 2.0 / np.where(w > 0, w, 1.0))
     return v * scale[:, None]
 
 

@@ -13,8 +13,8 @@ inner point that makes squad C1 on uneven times,
 
     a_i = −(h⁻ L⁺ + h⁺ L⁻) / (2 (h⁻ + h⁺)),
 
-and the key's angular velocity (parent-frame q_i-rotated) is then the central
-difference ``2 (L⁺ − L⁻)/(t_{i+1} − t_{i−1})``.  For even spacing a_i is
+and the key's body angular velocity is then the central difference
+``2 (L⁺ − L⁻)/(t_{i+1} − t_{i−1})`` (2: quaternion logs are half rotation vectors).  For even spacing a_i is
 Shoemake's ``−(L⁺ + L⁻)/4`` (uniform-time squad is C1 only for even spacing).
 First and last keys: ``s = q`` (a = 0), i.e. the end interval's chord rate.
 
@@ -53,8 +53,13 @@ def _interior(offsets, K):
     return np.flatnonzero((k > offsets[:-1][tr]) & (k < offsets[1:][tr] - 1))
 
 
-def prepare_squad(times, rotation, translation, scale, offsets) -> dict:
-    """Inner points and Hermite tables of ``squad`` for concatenated keys."""
+def prepare_squad(keys) -> dict:
+    """Inner points and Hermite tables of ``squad`` for concatenated keys.
+
+    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    """
+    times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     times = np.asarray(times, dtype=np.float64)
     offsets = np.asarray(offsets, dtype=np.intp)
     q = np.ascontiguousarray(rotation, dtype=np.float64)
@@ -84,15 +89,16 @@ def _squad_rotation(state, i0, i1, u):
     return quat_slerp(outer, inner, 2.0 * u * (1.0 - u), shortest_path=False)
 
 
-def evaluate_squad(state, i0, i1, u, out_t, out_r, out_s) -> None:
+def evaluate_squad(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, i1, u)``."""
+    i0, i1, u = query.i0, query.i1, query.u
     out_r[...] = _squad_rotation(state, i0, i1, u)
     ts = horner(np.take(state["poly"], i0, axis=0), u * np.take(state["dt"], i0))
     out_t[...] = ts[:, :3]
     out_s[...] = ts[:, 3:]
 
 
-def derivative_squad(state, i0, i1, u, order: int):
+def derivative_squad(state, query, order: int):
     """Linear (m, 3) and parent-frame angular (m, 3) velocity or acceleration per time code.
 
     Translation: the Hermite polynomial's derivative.  Rotation: 5-point
@@ -100,6 +106,7 @@ def derivative_squad(state, i0, i1, u, order: int):
     past u = 0 and 1, so no one-sided stencil is needed), then
     ``ω = 2 vec(q̇ q̄)`` and ``ω̇ = 2 vec(q̈ q̄)``; accurate to about 1e-10.
     """
+    i0, i1, u = query.i0, query.i1, query.u
     dt = np.take(state["dt"], i0)
     linear = horner_derivative(np.take(state["poly"], i0, axis=0), u * dt, order)[:, :3]
     h = FD_STEP[order - 1]
