@@ -150,11 +150,17 @@ def test_cubic_property_equals_scipy(d):
     # a step of exactly a half turn has two equally short directions (scipy and
     # keybake may pick different ones), and near it scipy's passes can diverge
     assume(np.all(np.abs(np.sum(q[1:] * q[:-1], axis=1)) > 0.05))
-    # and where scipy's passes diverge (rates of 1e12 on keys a few radians
-    # apart) scipy is no oracle: keybake solves those tracks by Newton's method
+    # scipy is the oracle where its own fixed-point passes converge: its 10-pass
+    # answer equals its 200-pass answer (where they diverge, keybake uses Newton)
     rots = Rotation.from_quat(q, scalar_first=True)
-    chord = (rots[:-1].inv() * rots[1:]).magnitude() / np.diff(d["times"])
+
+    class Patient(RotationSpline):
+        MAX_ITER = 200
+
     with np.errstate(all="ignore"):
-        rates = RotationSpline(d["times"], rots)(d["times"], 1)
-    assume(np.all(np.abs(rates) < 1e3 * max(chord.max(), 1e-9)))
+        try:
+            ten, many = RotationSpline(d["times"], rots)(d["times"], 1), Patient(d["times"], rots)(d["times"], 1)
+        except ValueError:  # scipy's own solve meets NaN: no oracle
+            assume(False)
+    assume(np.all(np.isfinite(ten)) and np.allclose(ten, many, rtol=1e-6, atol=1e-9))
     _check_against_scipy([make_track(d)])
