@@ -277,8 +277,69 @@ def prepare_cubic(keys) -> dict:
     w, _, failed = spline_rates(r, None, dt, valid, offsets)
     (c1, c2, c3), _ = rotation_coefficients(r, None, w, None, dt, valid)
     poly = not_a_knot_coefficients(times, np.concatenate([translation, scale], axis=1), offsets)
-    return dict(q=np.ascontiguousarray(rotation, dtype=np.float64), c1=c1, c2=c2, c3=c3, dt=dt,
-                poly=poly, unconverged=failed)
+    q = np.ascontiguousarray(rotation, dtype=np.float64)
+    state = dict(q=q, c1=c1, c2=c2, c3=c3, dt=dt, poly=poly, unconverged=failed)
+    state["u_tables"] = u_tables(q, (c1, c2, c3), dt, [poly[:, k] for k in range(4)])
+    return state
+
+
+def u_tables(q, rotvec_coeffs, dt, value_coeffs, extra=()):
+    """Tables (K, w) of polynomials in u = τ/h for :func:`evaluate_u_tables`: one per power 0…3.
+
+    Columns: ``P(u) = q_i ⊗ (0, φ(u))`` (4; |P| = |φ| because q_i is a unit
+    quaternion, and ``q_i ⊗ exp(φ) = cos(θ/2) q_i + sin(θ/2)/θ · P``), then any
+    ``extra`` rotation-vector-like polynomials (3 each), then the value
+    polynomials (c each); power 0 holds ``q_i`` in place of P(0) = 0.
+    """
+    h = [dt ** k for k in range(4)]
+    tables = []
+    for k in range(4):
+        if k == 0:
+            rot = [q] + [np.zeros((len(q), 3)) for _ in extra]
+        else:
+            c = rotvec_coeffs[k - 1]
+            rot = [quat_multiply(q, np.concatenate([np.zeros((len(q), 1)), c], axis=1))]
+            rot += [e[k - 1] for e in extra]
+        cols = [a * h[k][:, None] for a in rot[:1] + rot[1:]] if k else rot
+        tables.append(np.ascontiguousarray(np.concatenate(cols + [value_coeffs[k] * h[k][:, None]], axis=1)))
+    return tables
+
+
+#: Samples per pass of :func:`evaluate_u_tables` (its temporaries stay in cache).
+BLOCK = 4096
+
+
+def evaluate_u_tables(tables, i0, u, out_r, out_rest) -> None:
+    """Fill ``out_r`` (m, 4) with ``q_i exp(φ(u))`` and ``out_rest`` (m, w − 4) with the other polynomials.
+
+    ``out_rest`` receives the extra polynomials (without constant) then the values.
+    """
+    for a in range(0, len(u), BLOCK):
+        sl = slice(a, a + BLOCK)
+        _u_block(tables, i0[sl], u[sl], out_r[sl], out_rest[sl])
+
+
+def _u_block(tables, i0, u, out_r, out_rest):
+    uc = u[:, None]
+    k0, k1, k2, k3 = tables
+    v = np.take(k3, i0, axis=0)
+    v *= uc
+    v += np.take(k2, i0, axis=0)
+    v *= uc
+    v += np.take(k1, i0, axis=0)
+    v *= uc
+    base = np.take(k0, i0, axis=0)
+    p = v[:, :4]
+    theta = np.sqrt(np.einsum("ij,ij->i", p, p))
+    half = 0.5 * theta
+    b = np.sin(half)
+    theta[theta == 0] = 1.0  # sin(θ/2)/θ; where θ = 0, P = 0 and b is irrelevant
+    b /= theta
+    np.cos(half, out=half)
+    np.multiply(base[:, :4], half[:, None], out=out_r)
+    p *= b[:, None]
+    out_r += p
+    np.add(v[:, 4:], base[:, 4:], out=out_rest)
 
 
 def quat_multiply_into(p, q, out) -> np.ndarray:
@@ -304,12 +365,10 @@ def _rotvec_at(state, i0, tau):
 
 def evaluate_cubic(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, u)`` (interval i0, parameter u in [0, 1])."""
-    i0, u = query.i0, query.u
-    tau = u * np.take(state["dt"], i0)
-    quat_multiply_into(np.take(state["q"], i0, axis=0), quat_from_rotvec(_rotvec_at(state, i0, tau)), out_r)
-    ts = horner(np.take(state["poly"], i0, axis=0), tau)
-    out_t[...] = ts[:, :3]
-    out_s[...] = ts[:, 3:]
+    rest = np.empty((len(query.u), 6))
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, rest)
+    out_t[...] = rest[:, :3]
+    out_s[...] = rest[:, 3:]
 
 
 def derivative_cubic(state, query, order: int):
