@@ -25,7 +25,7 @@ import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .spline_support import (
-    RaggedBlockTridiagonal, acceleration_term, apply_right_jacobian, horner, horner_derivative,
+    RaggedBlockTridiagonal, acceleration_term, jacobian_coefficients, apply_right_jacobian, horner, horner_derivative,
     interval_lengths, not_a_knot_coefficients, quat_from_rotvec, right_jacobian, right_jacobian_inverse,
     rotvec_from_quat, track_of_key,
 )
@@ -134,16 +134,17 @@ def spline_rates(r, r_d, dt, valid, offsets, *, newton=False, max_iter=MAX_ITER,
     local = np.r_[0, np.cumsum(seg_len)[:-1]]
     x = w[rows].copy()
     rL = r[L]
+    co = jacobian_coefficients(np.einsum("ij,ij->i", rL, rL), 2)
     start = x.copy()
     with np.errstate(all="ignore"):  # a diverging track is detected below, not warned about here
         active = np.ones(len(seg), bool)
         if not newton:
             system = RaggedBlockTridiagonal(lower, diag, upper, local, seg_len)
-            active = _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol)
+            active = _fixed_point(system, AL, rL, co, b0, x, seg, seg_len, max_iter, tol)
             redo = np.repeat(active, seg_len)
             x[redo] = start[redo]
         if newton or active.any():
-            system, converged = _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active,
+            system, converged = _newton(lower, diag, upper, local, seg_len, AL, rL, co, b0, x, seg, active,
                                         NEWTON_MAX_ITER, NEWTON_TOL)
             active &= ~converged
     ok = ~active & np.logical_and.reduceat(np.isfinite(x).all(axis=1), seg)
@@ -151,7 +152,7 @@ def spline_rates(r, r_d, dt, valid, offsets, *, newton=False, max_iter=MAX_ITER,
     if dual:  # the dual part of the system is linear in the dual rates: one solve with the Newton matrix
         rd = _mv(AL, x)
         g = _mv(AL_d, x)
-        nl_d = acceleration_term(rL, rd, r_d[L], g)[1]
+        nl_d = acceleration_term(rL, rd, r_d[L], g, co=co)[1]
         rhs = system.matvec_offdiagonal(lower_d, upper_d, x[:, :, None])[:, :, 0] - b0_d + nl_d
         x_d = -system.solve(rhs[:, :, None])[:, :, 0]
         ok &= np.logical_and.reduceat(np.isfinite(x_d).all(axis=1), seg)
@@ -166,7 +167,7 @@ def spline_rates(r, r_d, dt, valid, offsets, *, newton=False, max_iter=MAX_ITER,
     return w, w_d, np.unique(row_track[failed])
 
 
-def _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol):
+def _fixed_point(system, AL, rL, co, b0, x, seg, seg_len, max_iter, tol):
     """scipy's passes ``x ← M⁻¹(b0 − a(x))``, each track stopping on its own test; updates ``x``.
 
     Returns the (tracks,) mask of tracks whose passes diverged: the last
@@ -177,7 +178,7 @@ def _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol):
     active = np.ones(len(seg), bool)
     first_step = last_step = None
     for _ in range(max_iter):
-        xn = system.solve((b0 - acceleration_term(rL, _mv(AL, x))[0])[:, :, None])[:, :, 0]
+        xn = system.solve((b0 - acceleration_term(rL, _mv(AL, x), co=co)[0])[:, :, None])[:, :, 0]
         delta = np.abs(xn - x)
         bad = ~np.all(delta < tol * (1.0 + np.abs(xn)), axis=1)  # NaN counts as not converged
         step = np.maximum.reduceat(np.where(np.isfinite(delta), delta, np.inf).max(axis=1), seg)
@@ -192,7 +193,7 @@ def _fixed_point(system, AL, rL, b0, x, seg, seg_len, max_iter, tol):
     return (active & (last_step > first_step)) | ~finite
 
 
-def _acceleration_jacobian(rL, AL, x):
+def _acceleration_jacobian(rL, AL, x, co):
     """(n, 3, 3) derivative of ``a(x) = acceleration_term(r, A x)`` in x.
 
     ``a`` is a quadratic form in ``v = A x``, so its derivative along e is
@@ -204,11 +205,11 @@ def _acceleration_jacobian(rL, AL, x):
     for j in range(3):
         e = np.zeros_like(v)
         e[:, j] = size[:, 0]
-        cols.append((acceleration_term(rL, v + e)[0] - acceleration_term(rL, v - e)[0]) / (2.0 * size))
+        cols.append((acceleration_term(rL, v + e, co=co)[0] - acceleration_term(rL, v - e, co=co)[0]) / (2.0 * size))
     return np.stack(cols, axis=2) @ AL
 
 
-def _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active, max_iter, tol):
+def _newton(lower, diag, upper, local, seg_len, AL, rL, co, b0, x, seg, active, max_iter, tol):
     """Newton's method on ``M x + a(x) − b0 = 0`` (the same block-tridiagonal pattern); updates ``x``.
 
     Only the ``active`` tracks are updated.  Returns the factored Newton
@@ -218,9 +219,9 @@ def _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active, max_
     active = active.copy()
     done = ~active
     for _ in range(max_iter):
-        jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x), upper, local, seg_len)
+        jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x, co), upper, local, seg_len)
         residual = (jac.matvec_offdiagonal(lower, upper, x[:, :, None])[:, :, 0] + _mv(diag, x)
-                    + acceleration_term(rL, _mv(AL, x))[0] - b0)
+                    + acceleration_term(rL, _mv(AL, x), co=co)[0] - b0)
         step = jac.solve(residual[:, :, None])[:, :, 0]
         live = np.repeat(active, seg_len)
         x[live] -= step[live]
@@ -228,7 +229,7 @@ def _newton(lower, diag, upper, local, seg_len, AL, rL, b0, x, seg, active, max_
         active &= np.logical_or.reduceat(bad, seg)
         if not active.any():
             break
-    jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x), upper, local, seg_len)
+    jac = RaggedBlockTridiagonal(lower, diag + _acceleration_jacobian(rL, AL, x, co), upper, local, seg_len)
     return jac, ~active & ~done
 
 

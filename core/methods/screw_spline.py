@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .cubic import interval_rotvecs, quat_multiply_into, rotation_coefficients, spline_rates
+from .cubic import evaluate_u_tables, interval_rotvecs, rotation_coefficients, spline_rates, u_tables
 from .spline_support import (
     acceleration_term, horner, horner_derivative, interval_lengths, jacobian_coefficients,
     not_a_knot_coefficients, quat_from_rotvec,
@@ -61,9 +61,15 @@ def prepare_screw_spline(keys) -> dict:
     rho[iv] = se3_log_translation(r[iv], local)
     w, w_d, failed = spline_rates(r, rho, dt, valid, offsets, newton=True)
     (c1, c2, c3), (d1, d2, d3) = rotation_coefficients(r, rho, w, w_d, dt, valid)
-    return dict(q=rotation, p=np.ascontiguousarray(translation), c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
-                dt=dt, poly=not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets),
-                unconverged=failed)
+    poly = not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets)
+    state = dict(q=rotation, p=np.ascontiguousarray(translation), c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
+                 dt=dt, poly=poly, unconverged=failed)
+    # sample tables: φ and ρ rotated into the parent frame once per interval (R(a × b) = Ra × Rb)
+    parent = [[quat_rotate(rotation, c) for c in cs] for cs in ((c1, c2, c3), (d1, d2, d3))]
+    at_key = [translation] + [np.zeros_like(translation)] * 3
+    state["u_tables"] = u_tables(rotation, (c1, c2, c3), dt,
+                                 [np.concatenate([at_key[k], poly[:, k]], axis=1) for k in range(4)], extra=parent)
+    return state
 
 
 def _poly(state, names, i0, tau):
@@ -76,42 +82,47 @@ def _poly(state, names, i0, tau):
 
 
 def _alpha_beta(phi):
-    """α = (1 − cos θ)/θ², β = (θ − sin θ)/θ³ per sample, accurate for every θ."""
-    s = _dot(phi, phi)
+    """α = (1 − cos θ)/θ² = 2 sin²(θ/2)/θ², β = (θ − sin θ)/θ³ per sample (θ = |φ|), without cancellation.
+
+    Where θ = 0 both multiply φ-cross products that vanish, so their value there is immaterial.
+    """
+    s = np.einsum("ij,ij->i", phi, phi)
     theta = np.sqrt(s)
-    alpha = 0.5 * np.sinc(theta / (2.0 * np.pi)) ** 2
-    small = theta < 0.1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        beta = np.where(small, 1 / 6 - s * (1 / 120 - s * (1 / 5040 - s * (1 / 362880 - s / 39916800))),
-                        (theta - np.sin(theta)) / (s * theta))
+    s[s == 0] = 1.0
+    sh = np.sin(0.5 * theta)
+    alpha = 2.0 * sh * sh / s
+    beta = (theta - np.sin(theta)) / (s * np.where(theta > 0, theta, 1.0))
+    small = np.flatnonzero(theta < 0.1)  # the closed form cancels: Taylor series (error < 1e-17)
+    if len(small):
+        z = s[small]
+        beta[small] = 1 / 6 - z * (1 / 120 - z * (1 / 5040 - z * (1 / 362880 - z / 39916800)))
     return alpha, beta
 
 
 def evaluate_screw_spline(state, query, out_t, out_r, out_s) -> None:
-    """Fill (m, 3/4/3) buffers at samples ``(i0, u)``."""
-    i0, u = query.i0, query.u
-    tau = u * np.take(state["dt"], i0)
-    tc = tau[:, None]
+    """Fill (m, 3/4/3) buffers at samples ``(i0, u)``.
 
-    def value(names):
-        c1, c2, c3 = (np.take(state[n], i0, axis=0) for n in names)
-        out = c3 * tc
-        out += c2
-        out *= tc
-        out += c1
-        out *= tc
-        return out
-
-    phi, rho = value(("c1", "c2", "c3")), value(("d1", "d2", "d3"))
-    q0 = np.take(state["q"], i0, axis=0)
-    quat_multiply_into(q0, quat_from_rotvec(phi), out_r)
+    ``G_i exp(φ̂)``: rotation ``q_i exp(φ)``, translation
+    ``p_i + R_i J_l(φ) ρ = p_i + ρ_p + α φ_p×ρ_p + β φ_p×(φ_p×ρ_p)`` with the
+    parent-frame ``φ_p = R_i φ``, ``ρ_p = R_i ρ``.
+    """
+    rest = np.empty((len(query.u), 12))
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, rest)
+    phi, rho = rest[:, 0:3], rest[:, 3:6]
     alpha, beta = _alpha_beta(phi)
-    c = np.cross(phi, rho)
-    local = rho + alpha[:, None] * c  # J_l(φ) ρ: the translation of exp(φ̂)
-    local += beta[:, None] * np.cross(phi, c)
-    out_t[...] = quat_rotate(q0, local)
-    out_t += np.take(state["p"], i0, axis=0)
-    out_s[...] = horner(np.take(state["poly"], i0, axis=0), tau)
+    c = _cross(phi, rho)
+    np.add(rest[:, 6:9], rho, out=out_t)
+    out_t += alpha[:, None] * c
+    out_t += beta[:, None] * _cross(phi, c)
+    out_s[...] = rest[:, 9:]
+
+
+def _cross(a, b):
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def _dual_right_jacobian_apply(phi, rho, v, v_d):

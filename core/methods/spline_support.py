@@ -138,14 +138,15 @@ def apply_right_jacobian(phi, v, left: bool = False):
     return v + sign * co["alpha"][:, None] * c + co["beta"][:, None] * np.cross(phi, c)
 
 
-def acceleration_term(phi, phid, phi_d=None, phid_d=None):
+def acceleration_term(phi, phid, phi_d=None, phid_d=None, co=None):
     """``d/dt J_r(φ)`` applied to ``φ̇``: the part of the body angular acceleration
     quadratic in ``φ̇``, ``−2α' (φ·φ̇) φ×φ̇ + 2β' (φ·φ̇) φ×(φ×φ̇) + β φ̇×(φ×φ̇)``.
 
     With dual parts ``phi_d``, ``phid_d`` returns ``(real, dual)``, else ``(real, None)``.
+    ``co``: ``jacobian_coefficients(φ·φ, 2)`` when the caller already has them.
     """
-    s = _dot(phi, phi)
-    co = jacobian_coefficients(s, 2 if phi_d is not None else 1)
+    if co is None:
+        co = jacobian_coefficients(_dot(phi, phi), 2 if phi_d is not None else 1)
     dp = _dot(phi, phid)[:, None]
     cp = np.cross(phi, phid)
     ccp = np.cross(phi, cp)
