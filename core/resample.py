@@ -9,7 +9,7 @@ from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
 
-__all__ = ["resample", "evaluate", "RESAMPLE_DEFAULTS", "CHUNK_SAMPLES"]
+__all__ = ["resample", "evaluate", "evaluate_derivative", "RESAMPLE_DEFAULTS", "CHUNK_SAMPLES"]
 
 RESAMPLE_DEFAULTS = dict(
     fps=None, step=None, times=None, start=None, end=None, method="slerp",
@@ -74,7 +74,7 @@ def _range(animation: Animation, start, end) -> tuple[float, float]:
     return start, end
 
 
-def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold"):
+def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", derivative: int = 0):
     """Evaluate ``tracks`` at ``times``.
 
     Parameters
@@ -84,6 +84,9 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold"):
     method : str or Method
         A key of :data:`keybake.methods.METHODS` (or a Method object).
     extrapolate : {"hold", "loop", "pingpong"}
+    derivative : {0, 1, 2}
+        1 or 2: return the first or second time derivatives instead (see
+        :func:`evaluate_derivative`).
 
     Returns
     -------
@@ -94,6 +97,8 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold"):
     euler : ndarray, shape (tracks, m, 3) or None
         Degrees, for the methods that produce Euler angles.
     """
+    if derivative:
+        return evaluate_derivative(tracks, times, method=method, extrapolate=extrapolate, order=derivative)
     meth = get_method(method)
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
@@ -118,6 +123,66 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold"):
             a.setflags(write=False)  # tracks will share these buffers, read-only
     shape = lambda a: None if a is None else a.reshape(n, m, -1)  # noqa: E731
     return shape(out_t), shape(out_r), shape(out_s), shape(out_e)
+
+
+def evaluate_derivative(tracks, times, *, method="slerp", extrapolate: str = "hold", order: int = 1):
+    """Time derivatives of ``tracks`` at ``times``, per time code, in the parent frame.
+
+    Parameters
+    ----------
+    tracks : sequence of Track
+    times : ndarray, shape (m,)
+    method : str or Method
+        A method that implements :meth:`~keybake.methods.base.Method.derivative`.
+    extrapolate : {"hold", "loop", "pingpong"}
+        Held samples outside a track's keys have zero derivatives; the
+        backwards half of pingpong negates the first derivative.
+    order : {1, 2}
+
+    Returns
+    -------
+    linear : ndarray, shape (tracks, m, 3)
+        Velocity (order 1) or acceleration (order 2) of the translation.
+    angular : ndarray, shape (tracks, m, 3)
+        Angular velocity ω (rad per time code) or its derivative, in the
+        parent frame: ``dR/dt = [ω]× R``.
+    """
+    meth = get_method(method)
+    if order not in (1, 2) or isinstance(order, bool):
+        raise KeybakeError(f"expected a derivative order of 1 or 2, got {order!r}", param="derivative")
+    times = np.asarray(times, dtype=np.float64)
+    n, m = len(tracks), times.size
+    lin, ang = np.zeros((n * m, 3)), np.zeros((n * m, 3))
+    if n == 0:
+        return lin.reshape(0, m, 3), ang.reshape(0, m, 3)
+    keys = build_keys(tracks, euler=meth.needs_euler)
+    with np.errstate(over="ignore", invalid="ignore"):
+        state = meth.prepare(keys)
+        for j0, j1, s0, s1 in _blocks(n, m):
+            sub = times[s0:s1]
+            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in tracks[j0:j1]]
+            query = build_query(keys, local, range(j0, j1))
+            try:
+                dl, da = meth.derivative(state, query, order)
+            except NotImplementedError:
+                raise KeybakeError(f"expected a method with derivatives, got {meth.name!r}", param="method") from None
+            factor = np.concatenate([_time_factor(sub, t.times[0], t.times[-1], extrapolate, order)
+                                     for t in tracks[j0:j1]])[:, None]
+            sl = slice(j0 * m + s0, (j1 - 1) * m + s1)
+            lin[sl], ang[sl] = dl * factor, da * factor
+    return lin.reshape(n, m, 3), ang.reshape(n, m, 3)
+
+
+def _time_factor(t, first, last, mode, order):
+    """d(local time)/dt to the power ``order``: 0 where held, −1 on pingpong's way back (order 1)."""
+    out = np.ones(t.shape)
+    outside = (t < first) | (t > last)
+    if mode == "hold" or last <= first:
+        out[outside] = 0.0
+    elif mode == "pingpong":
+        back = outside & (np.mod(t - first, 2.0 * (last - first)) > last - first)
+        out[back] = (-1.0) ** order
+    return out
 
 
 def _blocks(n: int, m: int):

@@ -14,6 +14,9 @@ from ..errors import KeybakeError
 from .base import Keys, Method, Query, build_keys, build_query
 from .linear import Euler, Nlerp, Slerp, Step
 from .screw import Dlb, Screw
+from .cubic import Cubic
+from .squad import Squad
+from .screw_spline import ScrewSpline
 
 __all__ = ["METHODS", "Method", "Keys", "Query", "register_method", "get_method", "build_keys", "build_query"]
 
@@ -47,3 +50,6 @@ def get_method(name) -> Method:
 
 for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step()):
     register_method(_method)
+register_method(Cubic())
+register_method(Squad())
+register_method(ScrewSpline())

@@ -24,7 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
+from .base import Method
 from .spline_support import (
+    warn_unconverged,
     RaggedBlockTridiagonal, acceleration_term, jacobian_coefficients, apply_right_jacobian, horner, horner_derivative,
     interval_lengths, not_a_knot_coefficients, quat_from_rotvec, right_jacobian, right_jacobian_inverse,
     rotvec_from_quat, track_of_key,
@@ -395,3 +397,20 @@ def derivative_cubic(state, query, order: int):
     body = apply_right_jacobian(phi, phidd) + acceleration_term(phi, phid)[0]
     q = quat_multiply(q0, quat_from_rotvec(phi))
     return linear, quat_rotate(q, body)
+
+
+class Cubic(Method):
+    name = "cubic"
+    summary = "C2 splines: scipy's RotationSpline for rotation, not-a-knot cubic for translation and scale"
+    continuity = 2
+
+    def prepare(self, keys):
+        state = prepare_cubic(keys)
+        warn_unconverged(keys, state["unconverged"], self.name)
+        return state
+
+    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
+        evaluate_cubic(state, query, out_t, out_r, out_s)
+
+    def derivative(self, state, query, order):
+        return derivative_cubic(state, query, order)

@@ -23,7 +23,9 @@ import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .cubic import evaluate_u_tables, interval_rotvecs, rotation_coefficients, spline_rates, u_tables
+from .base import Method
 from .spline_support import (
+    warn_unconverged,
     acceleration_term, horner, horner_derivative, interval_lengths, jacobian_coefficients,
     not_a_knot_coefficients, quat_from_rotvec,
 )
@@ -160,3 +162,20 @@ def derivative_screw_spline(state, query, order: int):
     wd_b, vd_b = j_real + nl_real, j_dual + nl_dual
     return quat_rotate(q, vd_b + np.cross(w_b, v_b)), quat_rotate(q, wd_b)
 
+
+
+class ScrewSpline(Method):
+    name = "screw-spline"
+    summary = "C2 rigid-motion spline on dual quaternions (screw coordinates); ScLERP for keys on one screw"
+    continuity = 2
+
+    def prepare(self, keys):
+        state = prepare_screw_spline(keys)
+        warn_unconverged(keys, state["unconverged"], self.name)
+        return state
+
+    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
+        evaluate_screw_spline(state, query, out_t, out_r, out_s)
+
+    def derivative(self, state, query, order):
+        return derivative_screw_spline(state, query, order)

@@ -352,3 +352,13 @@ def horner_derivative(coef, tau, order: int) -> np.ndarray:
     if order == 1:
         return (3.0 * coef[:, 3] * tc + 2.0 * coef[:, 2]) * tc + coef[:, 1]
     return 6.0 * coef[:, 3] * tc + 2.0 * coef[:, 2]
+
+
+def warn_unconverged(keys, tracks, method: str) -> None:
+    """One warning per track whose rotation-spline solve fell back to C1 rates."""
+    from ..errors import warn
+
+    for j in tracks:
+        label = keys.tracks[j].label if j < len(keys.tracks) else f"track {j}"
+        warn(f"--method {method}: the C2 rotation spline did not converge (keys about a half turn apart at very "
+             f"uneven times); this track is C1 at its keys", track=label)

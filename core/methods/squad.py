@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_slerp
+from .base import Method
 from .spline_support import (
     cubic_hermite_coefficients, horner, horner_derivative, interval_lengths, quat_from_rotvec,
     rotvec_from_quat, track_of_key,
@@ -119,3 +120,18 @@ def derivative_squad(state, query, order: int):
     dq = dq / safe[:, None]
     dq[dt == 0] = 0.0
     return linear, 2.0 * quat_multiply(dq, quat_conjugate(f[2]))[:, 1:]
+
+
+class Squad(Method):
+    name = "squad"
+    summary = "Shoemake's squad (C1 on uneven times), Catmull-Rom translation and scale; local"
+    continuity = 1
+
+    def prepare(self, keys):
+        return prepare_squad(keys)
+
+    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
+        evaluate_squad(state, query, out_t, out_r, out_s)
+
+    def derivative(self, state, query, order):
+        return derivative_squad(state, query, order)
