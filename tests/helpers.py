@@ -271,9 +271,65 @@ def oracle_evaluate(keys: dict, t, method="slerp", extrapolate="hold"):
                 rc = r * np.array([1, -1, -1, -1])
                 t_out[k] = 2 * _hamilton(d, rc)[1:] / rn
                 r_out[k] = r / np.sqrt(rn)
+    elif method == "cubic":  # scipy's C2 splines (issue 11)
+        from scipy.interpolate import CubicSpline
+        from scipy.spatial.transform import RotationSpline
+
+        r_out = RotationSpline(kt, Rotation.from_quat(q, scalar_first=True))(local).as_quat(scalar_first=True)
+        t_out = CubicSpline(kt, tr, bc_type="not-a-knot")(local) if len(kt) > 1 else t_out
+        s_out = CubicSpline(kt, sc, bc_type="not-a-knot")(local) if len(kt) > 1 else s_out
+    elif method == "squad":
+        t_out, r_out, s_out = _oracle_squad(kt, q, tr, sc, i, u)
+    elif method == "screw-spline":
+        # the defining property, valid for keys on ONE screw motion (the golden case is built so):
+        # ScLERP from the first to the last key at the fraction of the time span
+        d0, d1 = (pt.dual_quaternion_from_pq(np.r_[tr[k], q[k]]) for k in (0, -1))
+        pq = np.array([pt.pq_from_dual_quaternion(pt.dual_quaternion_sclerp(d0, d1, (x - kt[0]) / (kt[-1] - kt[0])))
+                       for x in local])
+        t_out, r_out = pq[:, :3], pq[:, 3:]
+        s_out = np.stack([np.interp(local, kt, sc[:, c]) for c in range(3)], axis=1)
     else:
         raise ValueError(method)
     return t_out, r_out, s_out
+
+
+def _oracle_squad(kt, q, tr, sc, i, u):
+    """Squad written from its formulas: inner points s_k = q_k exp(a_k),
+    a_k = −(h⁻ L⁺ + h⁺ L⁻)/(2(h⁻ + h⁺)) (half rotation vectors to the neighbours, by
+    scipy), slerps on S³; translation/scale Hermite with central-difference tangents."""
+    from scipy.spatial.transform import Rotation
+
+    n = len(kt)
+    rot = Rotation.from_quat(q, scalar_first=True)
+    inner = q.copy()
+    tan = [np.zeros((n, 3)), np.zeros((n, 3))]
+    for k in range(n):
+        for j, a in enumerate((tr, sc)):
+            lo, hi = max(k - 1, 0), min(k + 1, n - 1)
+            tan[j][k] = (a[hi] - a[lo]) / (kt[hi] - kt[lo])
+        if 0 < k < n - 1:
+            hm, hp = kt[k] - kt[k - 1], kt[k + 1] - kt[k]
+            lp = (rot[k].inv() * rot[k + 1]).as_rotvec() / 2
+            lm = (rot[k].inv() * rot[k - 1]).as_rotvec() / 2
+            a = -(hm * lp + hp * lm) / (2 * (hm + hp))
+            ang = np.linalg.norm(a)
+            e = np.r_[np.cos(ang), np.sin(ang) * a / ang] if ang > 0 else np.r_[1.0, 0, 0, 0]
+            inner[k] = _hamilton(q[k], e)
+
+    def slerp4(a, b, x):
+        th = np.arccos(np.clip(a @ b, -1, 1))
+        return a if th < 1e-12 else (np.sin((1 - x) * th) * a + np.sin(x * th) * b) / np.sin(th)
+
+    r_out = np.array([slerp4(slerp4(q[k], q[k + 1], x), slerp4(inner[k], inner[k + 1], x), 2 * x * (1 - x))
+                      for k, x in zip(i, u)])
+
+    def hermite(a, m):
+        h = (kt[i + 1] - kt[i])[:, None]
+        x = u[:, None]
+        return ((2 * x**3 - 3 * x**2 + 1) * a[i] + (x**3 - 2 * x**2 + x) * h * m[i]
+                + (-2 * x**3 + 3 * x**2) * a[i + 1] + (x**3 - x**2) * h * m[i + 1])
+
+    return hermite(tr, tan[0]), r_out, hermite(sc, tan[1])
 
 
 def _hamilton(p, q):

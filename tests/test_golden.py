@@ -141,7 +141,7 @@ def test_golden_expected_output_agrees_with_oracle(name):
 def test_golden_suite_covers_the_required_variety():
     args = [_case(n)["args"] for n in CASES]
     methods = {_arg(a, "--method", "slerp") for a in args}
-    assert methods == {"slerp", "nlerp", "screw", "dlb", "euler", "step"}
+    assert methods == {"slerp", "nlerp", "screw", "dlb", "euler", "step", "cubic", "squad", "screw-spline"}
     forms = set()
     for n in CASES:
         with open(os.path.join(GOLDEN, n, "input.json")) as f:
