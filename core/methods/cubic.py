@@ -287,7 +287,7 @@ def prepare_cubic(keys) -> dict:
 
 
 def u_tables(q, rotvec_coeffs, dt, value_coeffs, extra=()):
-    """Tables (K, w) of polynomials in u = τ/h for :func:`evaluate_u_tables`: one per power 0…3.
+    """Tables of polynomials in u = τ/h for :func:`evaluate_u_tables`: (K, w) for u⁰, (K, 3, w) for u¹…u³.
 
     Columns: ``P(u) = q_i ⊗ (0, φ(u))`` (4; |P| = |φ| because q_i is a unit
     quaternion, and ``q_i ⊗ exp(φ) = cos(θ/2) q_i + sin(θ/2)/θ · P``), then any
@@ -304,33 +304,33 @@ def u_tables(q, rotvec_coeffs, dt, value_coeffs, extra=()):
             rot = [quat_multiply(q, np.concatenate([np.zeros((len(q), 1)), c], axis=1))]
             rot += [e[k - 1] for e in extra]
         cols = [a * h[k][:, None] for a in rot[:1] + rot[1:]] if k else rot
-        tables.append(np.ascontiguousarray(np.concatenate(cols + [value_coeffs[k] * h[k][:, None]], axis=1)))
-    return tables
+        tables.append(np.concatenate(cols + [value_coeffs[k] * h[k][:, None]], axis=1))
+    # (K, w) at u⁰ and (K, 3, w) for u¹, u², u³: one gather each per sample
+    return tables[0], np.ascontiguousarray(np.stack(tables[1:], axis=1))
 
 
 #: Samples per pass of :func:`evaluate_u_tables` (its temporaries stay in cache).
 BLOCK = 4096
 
 
-def evaluate_u_tables(tables, i0, u, out_r, out_rest) -> None:
-    """Fill ``out_r`` (m, 4) with ``q_i exp(φ(u))`` and ``out_rest`` (m, w − 4) with the other polynomials.
+def evaluate_u_tables(tables, i0, u, out_r, outs) -> None:
+    """Fill ``out_r`` (m, 4) with ``q_i exp(φ(u))`` and the arrays ``outs`` with the other polynomials.
 
-    ``out_rest`` receives the extra polynomials (without constant) then the values.
+    ``outs`` are (m, w_k) arrays whose widths partition the remaining columns
+    (the extra polynomials, without constant, then the values).
     """
     for a in range(0, len(u), BLOCK):
         sl = slice(a, a + BLOCK)
-        _u_block(tables, i0[sl], u[sl], out_r[sl], out_rest[sl])
+        _u_block(tables, i0[sl], u[sl], out_r[sl], [o[sl] for o in outs])
 
 
-def _u_block(tables, i0, u, out_r, out_rest):
-    uc = u[:, None]
-    k0, k1, k2, k3 = tables
-    v = np.take(k3, i0, axis=0)
-    v *= uc
-    v += np.take(k2, i0, axis=0)
-    v *= uc
-    v += np.take(k1, i0, axis=0)
-    v *= uc
+def _u_block(tables, i0, u, out_r, outs):
+    k0, powers = tables
+    uu = np.empty((len(u), 3))
+    uu[:, 0] = u
+    np.multiply(u, u, out=uu[:, 1])
+    np.multiply(uu[:, 1], u, out=uu[:, 2])
+    v = np.einsum("mk,mkc->mc", uu, np.take(powers, i0, axis=0))
     base = np.take(k0, i0, axis=0)
     p = v[:, :4]
     theta = np.sqrt(np.einsum("ij,ij->i", p, p))
@@ -342,7 +342,11 @@ def _u_block(tables, i0, u, out_r, out_rest):
     np.multiply(base[:, :4], half[:, None], out=out_r)
     p *= b[:, None]
     out_r += p
-    np.add(v[:, 4:], base[:, 4:], out=out_rest)
+    c = 4
+    for o in outs:
+        w = o.shape[1]
+        np.add(v[:, c:c + w], base[:, c:c + w], out=o)
+        c += w
 
 
 def quat_multiply_into(p, q, out) -> np.ndarray:
@@ -368,10 +372,7 @@ def _rotvec_at(state, i0, tau):
 
 def evaluate_cubic(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, u)`` (interval i0, parameter u in [0, 1])."""
-    rest = np.empty((len(query.u), 6))
-    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, rest)
-    out_t[...] = rest[:, :3]
-    out_s[...] = rest[:, 3:]
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [out_t, out_s])
 
 
 def derivative_cubic(state, query, order: int):

@@ -108,15 +108,16 @@ def evaluate_screw_spline(state, query, out_t, out_r, out_s) -> None:
     ``p_i + R_i J_l(φ) ρ = p_i + ρ_p + α φ_p×ρ_p + β φ_p×(φ_p×ρ_p)`` with the
     parent-frame ``φ_p = R_i φ``, ``ρ_p = R_i ρ``.
     """
-    rest = np.empty((len(query.u), 12))
-    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, rest)
-    phi, rho = rest[:, 0:3], rest[:, 3:6]
+    m = len(query.u)
+    phi, rho = np.empty((m, 3)), np.empty((m, 3))
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [phi, rho, out_t, out_s])
     alpha, beta = _alpha_beta(phi)
     c = _cross(phi, rho)
-    np.add(rest[:, 6:9], rho, out=out_t)
+    out_t += rho
     out_t += alpha[:, None] * c
-    out_t += beta[:, None] * _cross(phi, c)
-    out_s[...] = rest[:, 9:]
+    c = _cross(phi, c)
+    c *= beta[:, None]
+    out_t += c
 
 
 def _cross(a, b):
