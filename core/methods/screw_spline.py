@@ -22,12 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .cubic import evaluate_u_tables, interval_rotvecs, rotation_coefficients, spline_rates, u_tables
 from .base import Method
+from .cubic import interval_rotvecs, rotation_coefficients, spline_rates
+from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
+    acceleration_term, interval_lengths, jacobian_coefficients, not_a_knot_coefficients, quat_from_rotvec,
     warn_unconverged,
-    acceleration_term, horner, horner_derivative, interval_lengths, jacobian_coefficients,
-    not_a_knot_coefficients, quat_from_rotvec,
 )
 
 __all__ = ["prepare_screw_spline", "evaluate_screw_spline", "derivative_screw_spline", "se3_log_translation"]
