@@ -12,7 +12,9 @@ whole resample maths (``keybake.evaluate``: prepare + evaluate, all tracks at
 once); the baselines build one scipy spline per track and evaluate it.
 "warm" is the median of ``--repeat`` interleaved runs in this process;
 "cold" is the first call of that method in a fresh Python process (imports
-done, nothing of the method evaluated yet).  Targets (issue 11): cubic >= 5x
+done, nothing of the method evaluated yet).  keybake's ``slerp`` on the same
+data is listed as the floor: the part of ``keybake.evaluate`` every method
+pays (bracketing, extrapolation, sign continuity, finiteness check).  Targets (issue 11): cubic >= 5x
 scipy RotationSpline per track; screw-spline time <= 3x keybake's cubic time.
 """
 from __future__ import annotations
@@ -101,11 +103,11 @@ def main(argv=None):
     repeat = args.repeat or repeat
     tracks, times = make_data(n_tracks, n_keys, n_samples)
     samples = n_tracks * n_samples
-    fns = {m: (lambda m=m: run_keybake(m, tracks, times)) for m in METHODS}
+    fns = {m: (lambda m=m: run_keybake(m, tracks, times)) for m in METHODS + ("slerp",)}
     fns["scipy RotationSpline"] = lambda: run_scipy_rotation(tracks, times)
     fns["scipy RotationSpline+CubicSpline"] = lambda: run_scipy_full(tracks, times)
     warm = interleaved(fns, repeat)
-    colds = {m: cold(args.size, m) for m in METHODS + ("scipy",)}
+    colds = {m: cold(args.size, m) for m in METHODS + ("slerp", "scipy")}
     base = warm["scipy RotationSpline"][0]
     print(f"{n_tracks} tracks x {n_keys} uneven keys -> {n_samples} samples each ({samples:,} samples); "
           f"warm = median of {repeat}")
