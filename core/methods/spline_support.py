@@ -226,24 +226,35 @@ class RaggedBlockTridiagonal:
         starts, sizes = np.asarray(starts)[order], np.asarray(sizes)[order]
         self.steps = [starts[: int(np.count_nonzero(sizes > j))] + j for j in range(int(sizes.max(initial=0)))]
         self.lower, self.upper = lower, upper
-        n, b = diag.shape[0], diag.shape[1]
-        self.inv = np.empty((n, b, b))
-        self.c = np.zeros((n, b, b))
+        # per step, contiguous copies of its rows' blocks: a solve then gathers only the right-hand side
+        self.step_lower, self.step_inv, self.step_c = [], [], []
+        c_prev = None
         for j, rows in enumerate(self.steps):
-            d = diag[rows] if j == 0 else diag[rows] - lower[rows] @ self.c[rows - 1]
-            self.inv[rows] = np.linalg.inv(d)
-            self.c[rows] = self.inv[rows] @ upper[rows]
+            lo = lower[rows]
+            d = diag[rows] if j == 0 else diag[rows] - lo @ c_prev[: len(rows)]
+            inv = np.linalg.inv(d)
+            c_prev = inv @ upper[rows]
+            self.step_lower.append(lo)
+            self.step_inv.append(inv)
+            self.step_c.append(c_prev)
 
     def solve(self, rhs) -> np.ndarray:
         """Solutions (N, b, k) of right-hand sides (N, b, k)."""
-        y = np.empty_like(rhs)
+        ys = []
         for j, rows in enumerate(self.steps):
-            r = rhs[rows] if j == 0 else rhs[rows] - self.lower[rows] @ y[rows - 1]
-            y[rows] = self.inv[rows] @ r
-        for j in range(len(self.steps) - 2, -1, -1):
-            rows = self.steps[j][: len(self.steps[j + 1])]  # rows that have a successor
-            y[rows] -= self.c[rows] @ y[rows + 1]
-        return y
+            r = rhs[rows]
+            if j:
+                r = r - self.step_lower[j] @ ys[-1][: len(rows)]
+            ys.append(self.step_inv[j] @ r)
+        out = np.empty_like(rhs)
+        nxt = None
+        for j in range(len(self.steps) - 1, -1, -1):
+            y = ys[j]
+            if nxt is not None:  # the first len(nxt) systems of this step have a successor row
+                y[: len(nxt)] -= self.step_c[j][: len(nxt)] @ nxt
+            out[self.steps[j]] = y
+            nxt = y
+        return out
 
     def matvec_offdiagonal(self, lower, upper, x) -> np.ndarray:
         """``L x_{r−1} + U x_{r+1}`` per row (N, b, k) for other blocks of the same pattern."""
