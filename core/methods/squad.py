@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..quaternion import quat_conjugate, quat_multiply, quat_slerp
+from ..quaternion import SLERP_EPS, quat_conjugate, quat_multiply, quat_slerp
 from .base import Method
 from .spline_support import (
-    cubic_hermite_coefficients, horner, horner_derivative, interval_lengths, quat_from_rotvec,
+    cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
     rotvec_from_quat, track_of_key,
 )
 
@@ -81,20 +81,51 @@ def prepare_squad(keys) -> dict:
         a = -(hm * _log_to(q, mid, mid + 1) + hp * _log_to(q, mid, mid - 1)) / (2.0 * (hm + hp))
         inner[mid] = quat_multiply(q[mid], quat_from_rotvec(2.0 * a))
         slopes[mid] = (values[mid + 1] - values[mid - 1]) / (hm + hp)
-    return dict(q=q, s=inner, dt=dt, poly=cubic_hermite_coefficients(values, slopes, dt, valid))
+    poly = cubic_hermite_coefficients(values, slopes, dt, valid)
+    h = [dt[:, None] ** k for k in range(4)]
+    nxt = np.minimum(np.arange(K) + 1, np.maximum(K - 1, 0))
+    nxt[~valid] = np.flatnonzero(~valid)  # a track's last key: its own (zero-length) interval
+    return dict(q=q, s=inner, dt=dt, poly=poly, outer=_arc_table(q, q[nxt]), inner=_arc_table(inner, inner[nxt]),
+                base=np.ascontiguousarray(poly[:, 0]),
+                powers=np.ascontiguousarray(np.stack([poly[:, k] * h[k] for k in (1, 2, 3)], axis=1)))
+
+
+def _arc_table(a, b):
+    """(K, 9) per interval: a/sin θ, b/sin θ, θ (the arc on S³); rows with θ < SLERP_EPS hold a, b, 0."""
+    theta = 2.0 * np.arctan2(np.linalg.norm(b - a, axis=1), np.linalg.norm(b + a, axis=1))
+    small = theta < SLERP_EPS
+    inv = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))[:, None]
+    return np.ascontiguousarray(np.concatenate([a * inv, b * inv, np.where(small, 0.0, theta)[:, None]], axis=1))
+
+
+def _arc(tab, i0, u):
+    """Slerp of each sample's interval from a table of :func:`_arc_table` (nlerp where θ is 0)."""
+    t = np.take(tab, i0, axis=0)
+    theta = t[:, 8]
+    w0, w1 = np.sin((1.0 - u) * theta), np.sin(u * theta)
+    small = theta == 0.0
+    if small.any():
+        w0[small], w1[small] = 1.0 - u[small], u[small]
+    out = t[:, :4] * w0[:, None]
+    out += t[:, 4:8] * w1[:, None]
+    if small.any():
+        out[small] /= np.linalg.norm(out[small], axis=1, keepdims=True)
+    return out
 
 
 def _squad_rotation(state, i0, i1, u):
-    outer = quat_slerp(state["q"][i0], state["q"][i1], u, shortest_path=False)
-    inner = quat_slerp(state["s"][i0], state["s"][i1], u, shortest_path=False)
-    return quat_slerp(outer, inner, 2.0 * u * (1.0 - u), shortest_path=False)
+    """slerp(slerp(q_i, q_{i+1}, u), slerp(s_i, s_{i+1}, u), 2u(1 − u)) per sample (any u: for derivatives too)."""
+    return quat_slerp(_arc(state["outer"], i0, u), _arc(state["inner"], i0, u), 2.0 * u * (1.0 - u),
+                      shortest_path=False)
 
 
 def evaluate_squad(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, i1, u)``."""
-    i0, i1, u = query.i0, query.i1, query.u
-    out_r[...] = _squad_rotation(state, i0, i1, u)
-    ts = horner(np.take(state["poly"], i0, axis=0), u * np.take(state["dt"], i0))
+    i0, u = query.i0, query.u
+    out_r[...] = _squad_rotation(state, i0, None, u)
+    uu = np.stack([u, u * u, u * u * u], axis=1)
+    ts = np.einsum("mk,mkc->mc", uu, np.take(state["powers"], i0, axis=0))
+    ts += np.take(state["base"], i0, axis=0)
     out_t[...] = ts[:, :3]
     out_s[...] = ts[:, 3:]
 
