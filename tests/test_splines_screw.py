@@ -119,3 +119,26 @@ def test_screw_spline_derivatives_match_finite_differences_of_its_samples():
     lin2, ang2 = derivative("screw-spline", [tr], ts, 2)
     np.testing.assert_allclose(lin2[0], (lp[0] - lm[0]) / (2 * h), atol=1e-6)
     np.testing.assert_allclose(ang2[0], (ap[0] - am[0]) / (2 * h), atol=1e-6)
+
+
+def test_pivot_hinge_baked_to_usd_by_the_cli_keeps_the_corner_on_its_circle(tmp_path):
+    """End to end: keybake resample pivot.usda --method screw-spline, then OpenUSD evaluates the baked
+    file's local transforms; the far corner stays on its circle there too."""
+    from click.testing import CliRunner
+    from pxr import Gf, Usd, UsdGeom
+
+    from keybake.cli.main import cli
+
+    out = tmp_path / "baked.usda"
+    res = CliRunner().invoke(cli, ["resample", os.path.join(FIXTURES, "usd", "pivot.usda"), "-o", str(out),
+                                   "--fps", "96", "--method", "screw-spline"])
+    assert res.exit_code == 0, res.output
+    stage = Usd.Stage.Open(str(out))
+    door = UsdGeom.Xformable(stage.GetPrimAtPath("/World/Door"))
+    times = np.arange(0, 48.0001, 0.25)
+    errors = []
+    for t in times:
+        m = door.GetLocalTransformation(Usd.TimeCode(float(t)))
+        p = m.Transform(Gf.Vec3d(-0.5, 0.5, 0.5))  # USD matrices act on row vectors; Transform applies them
+        errors.append(max(abs(np.hypot(p[0] - 3.0, p[2]) - np.sqrt(2.5)), abs(p[1] - 0.5)))
+    assert max(errors) <= 1e-9
