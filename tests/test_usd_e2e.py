@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from usdhelpers import (GOLDEN, POS_TOL, ROT_TOL_DEG, assert_transforms_close, bake_json, fx, load_cases,
                         open_baked, run, split, tracks_by_key, transform_errors, trs_matrices, usd_key_times,
@@ -35,7 +36,8 @@ USD_QUATF_MATRIX_DEG = 3e-4
 #: inputs whose animated ops are double get a much tighter bound.
 CASE_TOL = {"trs": (ROT_TOL_DEG, POS_TOL), "euler": (ROT_TOL_DEG, POS_TOL), "pivot": (ROT_TOL_DEG, POS_TOL),
             "matrix": (1e-9, 1e-9), "nested": (ROT_TOL_DEG, POS_TOL), "offset": (ROT_TOL_DEG, POS_TOL),
-            "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL)}
+            "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL),
+            "pivot_cubic": (ROT_TOL_DEG, POS_TOL), "pivot_screw_spline": (ROT_TOL_DEG, POS_TOL)}
 
 
 def stage_of(name: str) -> Usd.Stage:
@@ -104,8 +106,48 @@ def skel_oracle(stage, anim_path):
     return joints, at
 
 
+def _key_poses(stage, track):
+    keys = np.array(usd_key_times(stage, track["name"]))
+    kt, kr, ks = split(usd_local(stage, track["name"], keys))
+    return keys, kt, kr, ks, np.clip(np.asarray(track["times"], float), keys[0], keys[-1])
+
+
+def _trs(t, r, s):
+    m = np.tile(np.eye(4), (len(t), 1, 1))
+    m[:, :3, :3], m[:, :3, 3] = r * s[:, None, :], t
+    return m
+
+
+def oracle_cubic(stage, track):
+    """scipy's RotationSpline and not-a-knot CubicSpline through USD's key poses (issue 11's cubic)."""
+    keys, kt, kr, ks, t = _key_poses(stage, track)
+    rot = RotationSpline(keys, Rotation.from_matrix(kr))(t).as_matrix()
+    spline = lambda v: CubicSpline(keys, v, bc_type="not-a-knot")(t)  # noqa: E731
+    return _trs(spline(kt), rot, spline(ks))
+
+
+def oracle_hinge_spline(stage, track):
+    """Keys about ONE hinge: G(t) = G_0 expm(f(t) X), X the unit hinge twist (scipy logm of the first
+    step) and f scipy's C2 cubic spline of the keys' hinge angles with chord end slopes, which is what
+    a C2 spline of rigid motions on screw coordinates must be there (screw-spline)."""
+    keys, kt, kr, ks, t = _key_poses(stage, track)
+    g = _trs(kt, kr, np.ones_like(ks))
+    rel = [np.real(scipy.linalg.logm(np.linalg.inv(g[0]) @ g[k])) for k in range(1, len(keys))]
+    angle = lambda x: np.linalg.norm([x[2, 1], x[0, 2], x[1, 0]])  # noqa: E731
+    unit = rel[0] / angle(rel[0])
+    a = np.r_[0.0, [float(np.sum(x * unit) / np.sum(unit * unit)) for x in rel]]
+    for x, ak in zip(rel, a[1:]):
+        np.testing.assert_allclose(x, ak * unit, atol=1e-9, err_msg="keys not on one hinge")
+    ends = ((1, (a[1] - a[0]) / (keys[1] - keys[0])), (1, (a[-1] - a[-2]) / (keys[-1] - keys[-2])))
+    f = CubicSpline(keys, a, bc_type=ends)(t)
+    m = np.array([g[0] @ scipy.linalg.expm(x * unit) for x in f])
+    m[:, :3, :3] *= CubicSpline(keys, ks, bc_type="not-a-knot")(t)[:, None, :]
+    return m
+
+
 ORACLES = {"trs": oracle_usd_eval, "euler": oracle_usd_eval, "pivot": oracle_usd_eval, "matrix": oracle_screw,
-           "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval}
+           "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval,
+           "pivot_cubic": oracle_cubic, "pivot_screw_spline": oracle_hinge_spline}
 
 
 def assert_xform_case(case, stage_in, doc):
