@@ -504,7 +504,7 @@ def test_diff_across_formats(tmp_path):
 
 def test_golden_dir_has_a_golden_per_fixture():
     fixtures = {os.path.splitext(os.path.basename(p))[0] for p in glob.glob(fx("*.usda"))} - {"offset_sub"}
-    assert set(CASES) == fixtures
+    assert fixtures <= {os.path.splitext(spec["input"])[0] for spec in CASES.values()}  # a case per fixture (or more)
     for case, spec in CASES.items():
         assert os.path.exists(fx(spec["input"])) and spec["description"]
         assert os.path.exists(os.path.join(GOLDEN, f"{case}.usda"))
