@@ -164,3 +164,20 @@ def test_cubic_property_equals_scipy(d):
             assume(False)
     assume(np.all(np.isfinite(ten)) and np.allclose(ten, many, rtol=1e-6, atol=1e-9))
     _check_against_scipy([make_track(d)])
+
+
+def test_cubic_track_that_no_solver_converges_on_is_c1_with_a_warning_naming_it(monkeypatch):
+    """Forced: scipy's passes diverge on this track and Newton is given no iterations."""
+    import pytest
+
+    import keybake
+    from keybake.methods import cubic
+
+    monkeypatch.setattr(cubic, "NEWTON_MAX_ITER", 0)
+    q = np.array([[0.0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]])
+    times = np.array([0.0, 2.0, 3.0, 3.0625])
+    tr = make_track(dict(times=times, rotation=q), "/World/Lid")
+    with pytest.warns(keybake.KeybakeWarning) as record:
+        t, r, s = sample("cubic", [tr], np.linspace(0, 3.0625, 50))
+    assert [w.message.track for w in record] == ["/World/Lid"]
+    np.testing.assert_allclose(np.linalg.norm(r[0], axis=1), 1.0, atol=1e-12)

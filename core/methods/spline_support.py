@@ -371,5 +371,5 @@ def warn_unconverged(keys, tracks, method: str) -> None:
 
     for j in tracks:
         label = keys.tracks[j].label if j < len(keys.tracks) else f"track {j}"
-        warn(f"--method {method}: the C2 rotation spline did not converge (keys about a half turn apart at very "
-             f"uneven times); this track is C1 at its keys", track=label)
+        warn(f"method {method!r}: the C2 rotation spline did not converge (keys about a half turn apart at very "
+             f"uneven times); expected converging keys, so this track is only C1 at its keys", track=label)
