@@ -30,7 +30,7 @@ __all__ = [
     "c_functions", "jacobian_coefficients", "RaggedBlockTridiagonal", "not_a_knot_coefficients",
     "interval_lengths", "track_of_key", "rotvec_from_quat", "quat_from_rotvec", "skew",
     "right_jacobian", "right_jacobian_inverse", "apply_right_jacobian", "acceleration_term",
-    "cubic_hermite_coefficients", "horner", "horner_derivative",
+    "cubic_hermite_coefficients", "horner_derivative",
 ]
 
 #: Below s = θ² < SERIES_BELOW the C_n use their Taylor series (16 terms: error < 1e-22).
@@ -345,20 +345,8 @@ def _not_a_knot_slopes(times, dt, secant, offsets, tracks, slopes):
 
 # -- polynomial evaluation -----------------------------------------------------
 
-def horner(coef, tau) -> np.ndarray:
-    """``c0 + c1 τ + c2 τ² + c3 τ³`` for gathered coefficients (m, 4, c) and τ (m,)."""
-    tc = tau[:, None]
-    out = coef[:, 3] * tc
-    out += coef[:, 2]
-    out *= tc
-    out += coef[:, 1]
-    out *= tc
-    out += coef[:, 0]
-    return out
-
-
 def horner_derivative(coef, tau, order: int) -> np.ndarray:
-    """First or second τ-derivative of :func:`horner`'s polynomial."""
+    """First or second τ-derivative of ``c0 + c1 τ + c2 τ² + c3 τ³`` for gathered coefficients (m, 4, c), τ (m,)."""
     tc = tau[:, None]
     if order == 1:
         return (3.0 * coef[:, 3] * tc + 2.0 * coef[:, 2]) * tc + coef[:, 1]
