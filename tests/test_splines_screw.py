@@ -131,7 +131,7 @@ def test_pivot_hinge_baked_to_usd_by_the_cli_keeps_the_corner_on_its_circle(tmp_
 
     out = tmp_path / "baked.usda"
     res = CliRunner().invoke(cli, ["resample", os.path.join(FIXTURES, "usd", "pivot.usda"), "-o", str(out),
-                                   "--fps", "96", "--method", "screw-spline"])
+                                   "--fps", "96", "--method", "screw-spline", "--precision", "double"])
     assert res.exit_code == 0, res.output
     stage = Usd.Stage.Open(str(out))
     door = UsdGeom.Xformable(stage.GetPrimAtPath("/World/Door"))

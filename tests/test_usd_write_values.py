@@ -235,7 +235,10 @@ def test_random_values_and_precisions_are_refused_with_a_location_or_reopen_exac
         rtol = (1e-7, 1e-7)  # float ops round to 6e-8 relative; double ones are exact
     assert np.isfinite(got_t).all()
     atol = 1e-12 if sparse else 0.0  # sparse: constant within 1e-12 (absolute below magnitude 1) is constant
-    np.testing.assert_allclose(got_t, tr[1], rtol=rtol[0], atol=atol)
+    # a float translation below float32's smallest normal rounds towards 0 (1e-50 -> 0): an absolute error
+    # under 1.2e-38, not a lost value (scales are refused there instead; see the scale tests)
+    t_atol = max(atol, float(np.finfo(np.float32).tiny)) if skel or precision == "float" else atol
+    np.testing.assert_allclose(got_t, tr[1], rtol=rtol[0], atol=t_atol)
     if got_s is not None:
         assert np.all(got_s != 0)
         np.testing.assert_allclose(got_s, sc[1], rtol=rtol[1], atol=atol)
