@@ -7,6 +7,7 @@ import click
 
 import keybake
 from keybake.formats import batch_target, bytes_per_sample
+from keybake.world import SPACES, check_world_output
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .session import session
@@ -40,9 +41,11 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @output_options
 @click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
 @sampling_options
+@click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
+              help="local: each track's own transform; world: composed through every ancestor (JSON output).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, force, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, space, force, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -57,9 +60,11 @@ def command(inputs, output, out_dir, input_format, output_format, select, force,
         for _, dst in pairs:
             # fail before a long bake, not after it; no output may be any input (unless --force)
             s.check_output(dst, output_format=output_format, inputs=inputs, force=force)
+            if space == "world":
+                check_world_output(dst, output_format)
+        bake = keybake.world if space == "world" else keybake.resample
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
             cost = bytes_per_sample(dst, output_format)  # the memory guard at this output's measured cost
-            s.save(keybake.resample(anim, **sampling, bytes_per_sample=cost), dst, output_format=output_format,
-                   force=force)
+            s.save(bake(anim, **sampling, bytes_per_sample=cost), dst, output_format=output_format, force=force)
             s.progress(f"keybake: baked {src} -> {dst}")

@@ -380,7 +380,8 @@ def save(animation: Animation, path_or_file, format: str | None = None, *, force
 
 # -- the built-in formats: one registration line each ------------------------------
 
-from . import json_format, usd  # noqa: E402
+from . import gltf, json_format, usd  # noqa: E402
 
 register(json_format.FORMAT)
 register(usd.FORMAT)
+register(gltf.FORMAT)
