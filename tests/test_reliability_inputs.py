@@ -83,21 +83,26 @@ def test_batch_output_that_is_another_input_is_refused(tmp_path):
     assert folder_state(tmp_path / "d") == before
 
 
-@pytest.mark.parametrize("layout", ["delta", "flatten"])
-def test_usd_delta_and_flatten_over_the_input_need_force(tmp_path, layout):
+def test_usd_flatten_over_the_input_needs_force(tmp_path):
+    from pxr import Usd
+
     shutil.copy(TRS, tmp_path / "shot.usda")
-    refused_untouched(tmp_path, ["resample", "shot.usda", "-o", "shot.usda", "--usd-layout", layout],
-                      "shot.usda: --force: writing would replace the input shot.usda")
-    ok = run_cli(["resample", "shot.usda", "-o", "shot.usda", "--usd-layout", layout, "--force"], cwd=str(tmp_path))
+    refused_untouched(tmp_path, ["resample", "shot.usda", "-o", "./shot.usda", "--usd-layout", "flatten"],
+                      "./shot.usda: --force: writing would replace the input shot.usda")
+    ok = run_cli(["resample", "shot.usda", "-o", "shot.usda", "--usd-layout", "flatten", "--force"], cwd=str(tmp_path))
     assert ok.code == 0, ok.stderr
+    assert Usd.Stage.Open(str(tmp_path / "shot.usda")).GetPrimAtPath("/World/Ground").IsValid()
 
 
-def test_overlay_over_its_own_input_is_refused_even_with_force(tmp_path):
+@pytest.mark.parametrize("layout, why", [("overlay", "an overlay would sublayer itself"),
+                                         ("delta", "a delta holds only the baked overs")])
+@pytest.mark.parametrize("force", [[], ["--force"]])
+def test_overlay_and_delta_over_their_own_input_are_refused_even_with_force(tmp_path, layout, why, force):
     shutil.copy(TRS, tmp_path / "shot.usda")
     os.symlink("shot.usda", tmp_path / "link.usda")
     for out in ("shot.usda", "link.usda"):
-        refused_untouched(tmp_path, ["resample", "shot.usda", "-o", out, "--force"],
-                          f"{out}: --usd-layout: the output is the input: an overlay would sublayer itself")
+        refused_untouched(tmp_path, ["resample", "shot.usda", "-o", out, "--usd-layout", layout, *force],
+                          f"{out}: --usd-layout: the output is the input: {why}", "--usd-layout flatten --force")
 
 
 def test_library_save_refuses_the_source_unless_forced(tmp_path):

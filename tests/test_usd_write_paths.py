@@ -148,7 +148,7 @@ def test_output_onto_a_sublayer_of_the_input_is_refused(tmp_path, layout):
 def test_flatten_onto_the_input_replaces_it_with_the_whole_baked_scene(tmp_path):
     src = _input(tmp_path)
     anim = read_usd(src)
-    keybake.save(anim, src, usd_layout="flatten")
+    keybake.save(anim, src, usd_layout="flatten", force=True)  # issue 10: replacing an input needs force
     stage = Usd.Stage.Open(src)
     assert stage.GetPrimAtPath("/World/Ground").IsA(UsdGeom.Cube)
     assert read_usd(src).tracks[0].times.tolist() == anim.tracks[0].times.tolist()

@@ -188,27 +188,35 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
+#: USD layouts that can never be written over their own input, and why.
+_NEVER_OVER_INPUT = {"overlay": "an overlay would sublayer itself",
+                     "delta": "a delta holds only the baked overs and would replace the scene with them"}
+
+
 def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: str | None = None) -> None:
     """Refuse an output that is one of ``inputs`` (the same file by any path), unless ``force``.
 
     Called before anything is read, by single runs and batches alike (and by
-    :func:`save` with the animation's own source).  An overlay over its own
-    input is refused even with ``force``: it would sublayer itself.
+    :func:`save` with the animation's own source).  A USD overlay or delta
+    over its own input is refused even with ``force``: the overlay would
+    sublayer itself, the delta would replace the scene with its overs (the
+    USD writer refuses both too, for any layer of the input).
 
     Raises
     ------
     KeybakeError
         ``file`` = the output, ``param="force"`` (or ``"usd_layout"`` for
-        the overlay, which ``force`` cannot allow).
+        an overlay or delta, which ``force`` cannot allow).
     """
     if str(path) == "-":
         return
     for src in inputs:
         if src is None or str(src) == "-" or not _same_file(str(path), str(src)):
             continue
-        if usd_layout == "overlay":
-            raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another "
-                               "output path (or the flatten layout, forced, to replace the input)",
+        if usd_layout in _NEVER_OVER_INPUT:
+            # worded as the USD writer words it (core/formats/usd/write.py), plus --force
+            raise KeybakeError(f"the output is the input: {_NEVER_OVER_INPUT[usd_layout]}; expected another "
+                               "output path (or --usd-layout flatten --force to replace the input)",
                                file=str(path), param="usd_layout")
         if not force:
             raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
