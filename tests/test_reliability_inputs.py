@@ -320,3 +320,21 @@ def test_mesh_with_two_vertices_is_measured_and_a_missing_mesh_is_keybakes_messa
     (tmp_path / "empty.obj").write_text("")
     empty = run_cli(["diff", "a.json", "b.json", "--mesh", "empty.obj"], cwd=str(tmp_path))
     assert_one_error(empty, "keybake: error: empty.obj: expected a mesh with vertices, got none")
+
+
+# -- the schema once per track shape (100k tracks in seconds, not minutes) ---------------
+
+@pytest.mark.parametrize("bad, pointer, what", [
+    (lambda t: t["times"].__setitem__(1, "12"), "/tracks/700/times/1", 'expected number, got "12"'),
+    (lambda t: t.__setitem__("name", ""), "/tracks/700/name", "expected a non-empty string"),
+    (lambda t: t.__setitem__("rotate", 1), "/tracks/700", "unexpected field(s): 'rotate'"),
+    (lambda t: t["translation"].__setitem__(0, [0, 0]), "/tracks/700/translation/0", "expected at least 3 items, got 2"),
+])
+def test_a_bad_track_among_many_alike_is_found_where_it_is(bad, pointer, what):
+    """Tracks of one shape are validated once; a track that differs (by any value the schema judges) is validated itself."""
+    doc = good()
+    doc["tracks"] = [dict(good()["tracks"][0], name=f"/World/T{i}") for i in range(1000)]
+    bad(doc["tracks"][700])
+    with pytest.raises(KeybakeError) as e:
+        keybake.formats.json_format.loads_json(doc_bytes(doc), "many.json")
+    assert e.value.pointer == pointer and what in e.value.what, (e.value.pointer, e.value.what)

@@ -314,7 +314,9 @@ def _read(path_or_file, fmt: Format, **options) -> Animation:
     label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         path = str(path_or_file)
-        st = check_readable(path)  # no devices, nothing beyond MAX_READ_BYTES
+        # no devices; a format that parses bytes (JSON) reads at most MAX_READ_BYTES, one whose library
+        # maps or seeks the file (USD) is not capped: a production stage may be larger
+        st = check_readable(path, None if fmt.loads is not None else float("inf"))
         if stat.S_ISREG(st.st_mode):
             return fmt.read(path, **options)
         try:

@@ -16,9 +16,10 @@ from ..errors import KeybakeError
 
 __all__ = ["MAX_READ_BYTES", "CHUNK", "check_readable", "read_path", "read_stream", "size_text"]
 
-#: The most bytes keybake reads from one input (4 GiB): a keybake JSON
-#: document of about 25 M samples; a stream longer than this is refused.
-MAX_READ_BYTES = 4 * 1024 ** 3
+#: The most bytes keybake reads from one input (2 GiB): a keybake JSON
+#: document of about 12 M samples (parsing it peaks near 6x that); a stream
+#: longer than this is refused once that much has arrived.
+MAX_READ_BYTES = 2 * 1024 ** 3
 #: Bytes per read call (a signal handler runs between calls).
 CHUNK = 16 * 1024 ** 2
 
