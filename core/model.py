@@ -19,8 +19,10 @@ import numpy as np
 
 from .errors import KeybakeError, warn
 
-__all__ = ["Track", "Animation", "EULER_ORDERS", "track_euler"]
+__all__ = ["Track", "Animation", "EULER_ORDERS", "SPACES", "track_euler"]
 
+#: What a track's keys are relative to: its parent prim (as read) or the world.
+SPACES = ("local", "world")
 #: USD rotate-op orders. rotateXYZ rotates about X first: R = Rz·Ry·Rx.
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 #: Quaternion lengths further than this from 1 are normalised with a warning.
@@ -247,6 +249,10 @@ class Animation:
         ``metersPerUnit``); keys are USD metadata names.
     source_path : str, optional
         The file this came from (a USD overlay sublayers it).
+    space : {"local", "world"}
+        What the tracks' keys are: local transforms (relative to the parent
+        prim, as read) or world transforms (:func:`keybake.world`), which a
+        USD writer authors under ``!resetXformStack!``.
     """
 
     tracks: tuple = ()
@@ -256,8 +262,11 @@ class Animation:
     end_time_code: float | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
     source_path: str | None = None
+    space: str = "local"
 
     def __post_init__(self):
+        if self.space not in SPACES:
+            raise KeybakeError(f"expected one of {', '.join(SPACES)}, got {self.space!r}", param="space")
         tracks = tuple(self.tracks)
         object.__setattr__(self, "tracks", tracks)
         object.__setattr__(self, "metadata", dict(self.metadata))

@@ -30,13 +30,12 @@ import numpy as np
 
 from .errors import KeybakeError, warn
 from .matrix import matrix_from_trs, trs_from_matrix
-from .model import Animation, Track
+from .model import SPACES, Animation, Track
 from .resample import resample
 
 __all__ = ["world", "world_matrices", "check_world_output", "SPACES"]
 
 #: ``--space`` choices.
-SPACES = ("local", "world")
 _USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 
 
@@ -176,20 +175,20 @@ def world(animation: Animation, times=None, *, method="slerp", **options) -> Ani
                  track=track.label, time=float(track.times[first]))
         out.append(Track(name=track.name, joint=None, times=track.times, translation=t, rotation=r, scale=s,
                          parent=None, source=track.source, baked=True))  # origin: a local evaluation, not this
-    return baked.replace(tracks=out)
+    return baked.replace(tracks=out, space="world")
 
 
 def check_world_output(path, format: str | None = None) -> None:
-    """Refuse a USD output for world-space tracks (before the bake).
+    """Refuse, before the bake, an output format that cannot carry world-space tracks.
 
-    A world transform written as a prim's ops is right only under
-    ``!resetXformStack!``, which the USD writer does not author yet for
-    prims whose source does not reset; JSON output (no parents) is exact.
+    JSON tracks without parents and USD prims under ``!resetXformStack!``
+    (:attr:`Animation.space` tells the USD writer) are exact.  A glTF node's
+    transform is always relative to its parent node, which the glTF writer
+    keeps, so world keys there would compose twice.
     """
     from .formats import format_for
 
     fmt = format_for(None if str(path) == "-" else str(path), format, role="output")
-    if fmt.name == "usd":
-        raise KeybakeError("expected a JSON output for world-space tracks, got USD (a world transform needs "
-                           "!resetXformStack! ops, which the USD writer does not author yet)", file=str(path),
-                           param="space")
+    if fmt.name == "gltf":
+        raise KeybakeError("expected a JSON or USD output for world-space tracks, got glTF (a glTF node's "
+                           "transform is relative to its parent node)", file=str(path), param="space")

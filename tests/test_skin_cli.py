@@ -101,9 +101,9 @@ def test_resample_space_world_writes_world_tracks(tmp_path):
         np.testing.assert_allclose(m, usd_world(WORLD, track.name, track.times), atol=1e-9, rtol=0)
 
 
-def test_resample_space_world_refuses_usd_output_before_baking(tmp_path):
-    r = run("resample", WORLD, "-o", tmp_path / "w.usda", "--space", "world")
-    assert r.exit_code == 2 and "--space: expected a JSON output for world-space tracks, got USD" in r.stderr
+def test_resample_space_world_refuses_gltf_output_before_baking(tmp_path):
+    r = run("resample", WORLD, "-o", tmp_path / "w.gltf", "--space", "world")
+    assert r.exit_code == 2 and "--space: expected a JSON or USD output for world-space tracks, got glTF" in r.stderr
     assert os.listdir(tmp_path) == []
 
 

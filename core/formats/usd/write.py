@@ -56,8 +56,13 @@ def _op_text(op: Op, times, indent: str, single_sample: bool) -> str:
     return time_samples(op.type_name, op.name, times, op.values, indent, op.precision)
 
 
-def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, sparse: bool, tol: float) -> str:
+def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, sparse: bool, tol: float,
+                world: bool = False) -> str:
     """The ops plus a fresh ``xformOpOrder`` for one prim track.
+
+    World-space keys (``world``) are authored under ``!resetXformStack!``, so
+    the prim ignores its ancestors' transforms; its children, baked or not,
+    compose under it as in the source.
 
     Sparse: a constant op is written as its default; when every op of the
     prim is constant, each is one time sample at the first time instead, so
@@ -66,7 +71,7 @@ def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, s
     plan, reset = xform_ops(track, ops, precision, src_prim, sparse=sparse, tol=tol)
     single = sparse and bool(plan) and all(op.constant for op in plan)
     parts = [_op_text(op, track.times, indent, single) for op in plan]
-    order = (["!resetXformStack!"] if reset else []) + [op.name for op in plan]  # keep the source's reset
+    order = (["!resetXformStack!"] if reset or world else []) + [op.name for op in plan]  # keep the source's reset
     parts.append(f"{indent}uniform token[] xformOpOrder = [{', '.join(usda_string(n) for n in order)}]\n")
     return "".join(parts)
 
@@ -182,7 +187,8 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
                 sparse: bool, tol: float) -> str:
     xforms, skels = group_tracks(animation.tracks)  # every name checked before any text is made
     # "\0" stands for the prim's indentation, known only when the tree is emitted.
-    entries = [(path, _xform_body(track, ops, precision, _src_prim(src, path), "\0", sparse, tol), "Xform")
+    world = animation.space == "world"
+    entries = [(path, _xform_body(track, ops, precision, _src_prim(src, path), "\0", sparse, tol, world), "Xform")
                for path, track in xforms.items()]
     entries += [(path, _skel_body(tracks, _src_prim(src, path), "\0", sparse, tol), "SkelAnimation")
                 for path, tracks in skels.items()]
