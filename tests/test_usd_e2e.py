@@ -37,7 +37,8 @@ USD_QUATF_MATRIX_DEG = 3e-4
 CASE_TOL = {"trs": (ROT_TOL_DEG, POS_TOL), "euler": (ROT_TOL_DEG, POS_TOL), "pivot": (ROT_TOL_DEG, POS_TOL),
             "matrix": (1e-9, 1e-9), "nested": (ROT_TOL_DEG, POS_TOL), "offset": (ROT_TOL_DEG, POS_TOL),
             "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL),
-            "pivot_cubic": (ROT_TOL_DEG, POS_TOL), "pivot_screw_spline": (ROT_TOL_DEG, POS_TOL)}
+            "pivot_cubic": (ROT_TOL_DEG, POS_TOL), "pivot_screw_spline": (ROT_TOL_DEG, POS_TOL),
+            "pivot_squad": (ROT_TOL_DEG, POS_TOL)}
 
 
 def stage_of(name: str) -> Usd.Stage:
@@ -126,6 +127,19 @@ def oracle_cubic(stage, track):
     return _trs(spline(kt), rot, spline(ks))
 
 
+def oracle_squad(stage, track):
+    """Squad written from its formulas (tests/helpers.py) through USD's key poses (issue 11's squad)."""
+    from helpers import _oracle_squad
+
+    keys, kt, kr, ks, t = _key_poses(stage, track)
+    q = Rotation.from_matrix(kr).as_quat(scalar_first=True)
+    q *= np.where(np.cumsum(np.r_[0, np.sum(q[1:] * q[:-1], axis=1) < 0]) % 2, -1.0, 1.0)[:, None]
+    i = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, len(keys) - 2)
+    u = (t - keys[i]) / (keys[i + 1] - keys[i])
+    st, sq, ss = _oracle_squad(keys, q, kt, ks, i, u)
+    return _trs(st, Rotation.from_quat(sq, scalar_first=True).as_matrix(), ss)
+
+
 def oracle_hinge_spline(stage, track):
     """Keys about ONE hinge: G(t) = G_0 expm(f(t) X), X the unit hinge twist (scipy logm of the first
     step) and f scipy's C2 cubic spline of the keys' hinge angles with chord end slopes, which is what
@@ -147,7 +161,7 @@ def oracle_hinge_spline(stage, track):
 
 ORACLES = {"trs": oracle_usd_eval, "euler": oracle_usd_eval, "pivot": oracle_usd_eval, "matrix": oracle_screw,
            "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval,
-           "pivot_cubic": oracle_cubic, "pivot_screw_spline": oracle_hinge_spline}
+           "pivot_cubic": oracle_cubic, "pivot_screw_spline": oracle_hinge_spline, "pivot_squad": oracle_squad}
 
 
 def assert_xform_case(case, stage_in, doc):
