@@ -17,6 +17,9 @@ fills in (:meth:`_Located.with_context`):
 * ``where`` -- a free-form location when none of the above fits
   (``line 3 column 5``).
 
+WHAT may name other parameters too, as ``{name}`` placeholders listed in
+``mentions`` ("raise the limit with {max_samples}"), rendered the same way.
+
 Recoverable oddities (a non-unit quaternion, dropped shear) are
 :class:`KeybakeWarning` issued through the standard :mod:`warnings`
 machinery, so a caller can record them, silence them, or turn them into
@@ -24,12 +27,14 @@ errors (``--strict``).
 """
 from __future__ import annotations
 
+import re
 import warnings
 
 __all__ = ["KeybakeError", "KeybakeWarning", "warn", "LOCATION_FIELDS"]
 
 #: The structured parts of a location, in the order they are rendered.
 LOCATION_FIELDS = ("where", "pointer", "track", "channel", "key", "time", "param")
+_PLACEHOLDER = re.compile(r"\{(\w+)\}")
 
 
 def _num(x) -> str:
@@ -42,7 +47,11 @@ class _Located:
 
     def __init__(self, what: str, *, file: str | None = None, where: str | None = None,
                  track: str | None = None, time: float | None = None, channel: str | None = None,
-                 key: int | None = None, pointer: str | None = None, param: str | None = None):
+                 key: int | None = None, pointer: str | None = None, param: str | None = None,
+                 mentions: tuple = ()):
+        self.template = what
+        self.mentions = tuple(mentions)
+        what = self._what(None)
         super().__init__(what)
         self.what = what
         self.file = file
@@ -53,6 +62,14 @@ class _Located:
         self.key = key
         self.pointer = pointer
         self.param = param
+
+    def _what(self, flag_for) -> str:
+        """WHAT with each ``{param}`` of :attr:`mentions` spelled by ``flag_for`` (default: its name)."""
+        if not self.mentions:
+            return self.template
+        # only the placeholders named in mentions: a file name with braces in WHAT stays as it is
+        return _PLACEHOLDER.sub(lambda m: (flag_for(m[1]) if flag_for else m[1]) if m[1] in self.mentions else m[0],
+                                self.template)
 
     def with_context(self, **fields):
         """Fill in any of ``file`` and the location fields not already known; return self."""
@@ -92,7 +109,8 @@ class _Located:
 
     def render(self, flag_for=None) -> str:
         """``FILE: WHERE: WHAT`` with the empty parts left out."""
-        return ": ".join(p for p in (self.file, self.location(flag_for), self.what) if p)
+        what = self._what(flag_for) if flag_for else self.what
+        return ": ".join(p for p in (self.file, self.location(flag_for), what) if p)
 
     def __str__(self) -> str:
         return self.render()
@@ -109,6 +127,10 @@ class KeybakeError(_Located, Exception):
         The file concerned ("-" for stdin), if any.
     where, track, time, channel, key, pointer, param : optional
         The location, as structured fields (see the module docstring).
+    mentions : tuple of str, optional
+        Parameter names that ``what`` refers to as ``{name}`` placeholders
+        ("narrow {start}/{end}"): the library prints the names, the command
+        line its flags (``--start``), so core never spells a flag.
     """
 
 

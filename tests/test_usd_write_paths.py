@@ -139,7 +139,7 @@ def test_output_onto_a_sublayer_of_the_input_is_refused(tmp_path, layout):
         shutil.copy(os.path.join(FIXTURES, name), tmp_path / name)
     sub = tmp_path / "offset_sub.usda"
     before = sub.read_bytes()
-    with pytest.raises(KeybakeError, match=r"a layer of the input .*--usd-layout flatten") as e:
+    with pytest.raises(KeybakeError, match=r"a layer of the input .*usd_layout flatten") as e:
         keybake.save(read_usd(str(tmp_path / "offset.usda")), str(sub), usd_layout=layout)
     assert e.value.file == str(sub)
     assert sub.read_bytes() == before

@@ -41,7 +41,7 @@ def _check_chars(path: str, file: str) -> None:
     if bad:
         raise KeybakeError(f"the input path {path!r} holds a control character ({bad[0]!r}) that a USD sublayer "
                            "path cannot carry; expected a path without one (rename the input, or use "
-                           "--usd-layout flatten, which needs no sublayer)", file=file)
+                           "{usd_layout} flatten, which needs no sublayer)", file=file, mentions=("usd_layout",))
 
 
 def _relative(target: str, folder: str) -> str:

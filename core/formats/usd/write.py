@@ -233,8 +233,8 @@ def _refuse_source_layers(src, final: str, layout: str, file: str) -> None:
         what = ("an overlay would sublayer itself" if layout == "overlay"
                 else "a delta holds only the baked overs and would replace the scene with them")
         which = "the output is the input" if layer == root else f"the output is a layer of the input ({layer.realPath})"
-        raise KeybakeError(f"{which}: {what}; expected another output path (or --usd-layout flatten to replace "
-                           "the input)", file=file)
+        raise KeybakeError(f"{which}: {what}; expected another output path (or {{usd_layout}} flatten to replace "
+                           "the input)", file=file, mentions=("usd_layout",))
 
 
 def write_usd(animation: Animation, tmp_path, *, final_path, usd_layout: str = "overlay", usd_ops: str = "trs",
