@@ -133,9 +133,9 @@ def _guard(count, tracks: int, max_samples: int, max_memory=None, bytes_per_samp
         raise KeybakeError(
             f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples "
             f"{f'(~{_size(total * BYTES_PER_SAMPLE)} of output arrays) ' if math.isfinite(total) else ''}"
-            f"exceeds the limit of {max_samples}; expected fewer samples (narrow --start/--end, "
-            f"lower --fps, or raise the limit with --max-samples)",
-            param="max_samples",
+            f"exceeds the limit of {max_samples}; expected fewer samples (narrow {{start}}/{{end}}, "
+            f"lower {{fps}}, or raise the limit with {{max_samples}})",
+            param="max_samples", mentions=("start", "end", "fps", "max_samples"),
         )
     if max_memory is None:
         return
@@ -146,8 +146,9 @@ def _guard(count, tracks: int, max_samples: int, max_memory=None, bytes_per_samp
         raise KeybakeError(
             f"{_count(count)} samples x {tracks} tracks = {_count(total)} samples need ~{_size(need)} "
             f"({bytes_per_sample:g} B per sample for this output, measured) and exceed the limit of "
-            f"{_size(max_memory)}; expected fewer samples (narrow the range, lower the rate) or a higher limit",
-            param="max_memory",
+            f"{_size(max_memory)}; expected fewer samples (narrow {{start}}/{{end}}, lower {{fps}}, "
+            f"or raise the limit with {{max_memory}})",
+            param="max_memory", mentions=("start", "end", "fps", "max_memory"),
         )
 
 

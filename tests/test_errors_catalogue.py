@@ -262,7 +262,8 @@ def test_sample_guard_library_level():
     with pytest.raises(keybake.KeybakeError) as e:
         keybake.resample(anim, end=1e18)
     assert e.value.param == "max_samples" and e.value.location() == "max_samples"
-    assert "1e+18 samples" in e.value.what and "--max-samples" in e.value.what
+    # the library names its parameter (the CLI prints the flag: mentions)
+    assert "1e+18 samples" in e.value.what and "raise the limit with max_samples" in e.value.what
 
 
 # -- files and folders ---------------------------------------------------------

@@ -33,5 +33,6 @@ def test_the_cli_prints_flags_inside_what(tmp_path):
     before = src.read_bytes()
     r = CliRunner().invoke(cli, ["resample", str(src), "-o", str(src), "--usd-layout", "delta"])
     assert r.exit_code == 2
-    assert "(or --usd-layout flatten to replace the input)" in r.stderr, r.stderr
+    # issue 10 (reliability): replacing the input needs --force too, so the hint names both flags
+    assert "(or --usd-layout flatten --force to replace the input)" in r.stderr, r.stderr
     assert src.read_bytes() == before

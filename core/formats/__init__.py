@@ -214,13 +214,13 @@ def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: st
         if src is None or str(src) == "-" or not _same_file(str(path), str(src)):
             continue
         if usd_layout in _NEVER_OVER_INPUT:
-            # worded as the USD writer words it (core/formats/usd/write.py), plus --force
+            # worded as the USD writer words it (core/formats/usd/write.py), plus force
             raise KeybakeError(f"the output is the input: {_NEVER_OVER_INPUT[usd_layout]}; expected another "
-                               "output path (or --usd-layout flatten --force to replace the input)",
-                               file=str(path), param="usd_layout")
+                               "output path (or {usd_layout} flatten {force} to replace the input)",
+                               file=str(path), param="usd_layout", mentions=("usd_layout", "force"))
         if not force:
             raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
-                               f"or force to replace it", file=str(path), param="force")
+                               "or {force} to replace it", file=str(path), param="force", mentions=("force",))
 
 
 def check_output(path: str, format: str | None = None, *, inputs=(), force: bool = False, **options) -> None:
