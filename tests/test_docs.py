@@ -221,11 +221,18 @@ def console_examples(page) -> list:
 
 
 ERROR_EXAMPLES = console_examples(os.path.join(DOCS, "errors.md"))
+#: docs/usd.md quotes the writer's refusals, run in the same folder; checked the same way
+USD_REFUSALS = [(c, lines) for c, lines in console_examples(os.path.join(DOCS, "usd.md"))
+                if c.startswith("keybake ") and lines and all(x.startswith("keybake: ") for x in lines)]
 
 
 def test_errors_page_quotes_enough_examples():
     assert len(ERROR_EXAMPLES) >= 20
     assert all(c.startswith("keybake ") for c, _ in ERROR_EXAMPLES)
+
+
+def test_usd_page_quotes_the_writer_refusals():
+    assert len(USD_REFUSALS) >= 4
 
 
 #: Runs each command through keybake's console entry point in ONE process (one start-up for all);
@@ -257,7 +264,7 @@ def error_runs(tmp_path_factory):
     work = tmp_path_factory.mktemp("docs") / "errors"
     shutil.copytree(ERROR_INPUTS, work)
     (work / "fixtures").symlink_to(os.path.join(REPO, "fixtures"), target_is_directory=True)
-    commands = [c for c, _ in ERROR_EXAMPLES]
+    commands = list(dict.fromkeys(c for c, _ in ERROR_EXAMPLES + USD_REFUSALS))
     proc = subprocess.run([sys.executable, "-c", _DRIVER], input=json.dumps(commands), cwd=work,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -274,6 +281,12 @@ def test_errors_page_example_prints_what_the_page_says(command, expected, error_
     lines, code = error_runs[command]
     assert lines == expected
     assert code == (2 if any(line.startswith("keybake: error:") for line in expected) else 0)
+
+
+@pytest.mark.parametrize("command, expected", USD_REFUSALS, ids=[c for c, _ in USD_REFUSALS])
+def test_usd_page_refusal_prints_what_the_page_says(command, expected, error_runs):
+    lines, code = error_runs[command]
+    assert (lines, code) == (expected, 2)
 
 
 def test_schema_command_prints_the_shipped_schema():
