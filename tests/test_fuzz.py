@@ -29,6 +29,19 @@ The final run on commit 7076c77 —
 ``KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
 -k "not regressions and not axes and not past_the_end" --hypothesis-show-statistics`` —
 passed 60,000 examples (6 tests x 10,000) with no failure, in 7 min 45 s.
+
+Issue 10 strategies (stdin garbage behind valid prefixes, duplicate keys,
+output names up to NAME_MAX with random USD writer options and --force), on
+commit b2adb9e::
+
+    KEYBAKE_FUZZ_EXAMPLES=7000 python -m pytest -q -p no:cacheprovider tests/test_fuzz.py \
+        -k "prefixed or duplicate_keys" --hypothesis-show-statistics        # 2 passed, 7 min
+    KEYBAKE_FUZZ_EXAMPLES=6000 python -m pytest -q -p no:cacheprovider tests/test_fuzz.py \
+        -k "output_names" --hypothesis-show-statistics                      # 1 passed, 4 min 40 s
+
+20,000 passing examples (7000 + 7000 + 6000), 0 failing.  An earlier run
+found ``#usda 1.0\n\x80`` on stdin giving an internal error (OpenUSD's
+error text could not be decoded): now a refusal naming the file.
 """
 from __future__ import annotations
 
