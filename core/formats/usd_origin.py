@@ -1,0 +1,195 @@
+"""The source's own evaluation of USD tracks (``Track.origin``).
+
+An origin is a small picklable object naming a file and a prim (plus a joint
+for ``UsdSkelAnimation`` tracks).  :meth:`evaluate` asks OpenUSD for the
+local transform at any time codes -- ``UsdGeomXformable.GetLocalTransformation``
+or ``UsdSkelAnimQuery.ComputeJointLocalTransformComponents`` -- so time
+samples (USD's own lerp / slerp rules), splines (``Ts``), value clips, layer
+offsets, value blocks, several rotate ops, mirrors and pivots all play
+exactly as OpenUSD plays them.  ``--method source`` and the fidelity check
+call it.
+
+Stages are opened once per process (:func:`cached_stage`), so a worker
+process that unpickles many origins of one file opens it once.
+
+Conventions: quaternions w first; matrices column-vector (``GfMatrix4d`` is
+row-vector, so it is transposed); times are stage time codes.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import KeybakeError
+from ..matrix import trs_from_matrix
+
+__all__ = ["UsdXformOrigin", "UsdJointOrigin", "cached_stage", "local_trs", "PROJECTIVE_TOL"]
+
+#: A last row (column-vector form) farther than this from (0, 0, 0, 1) is projective.
+PROJECTIVE_TOL = 1e-9
+
+_STAGES: dict = {}
+
+
+def cached_stage(path: str):
+    """The stage at ``path``, opened (fully loaded) once per process.
+
+    Diagnostics of this second opening are swallowed: the reader already
+    reported them once, with the path as the user typed it.
+    """
+    from pxr import Usd, UsdUtils
+
+    key = os.path.abspath(path)
+    stage = _STAGES.get(key)
+    if stage is None:
+        delegate = UsdUtils.CoalescingDiagnosticDelegate()
+        try:
+            stage = Usd.Stage.Open(key, Usd.Stage.LoadAll)
+        finally:
+            delegate.TakeUncoalescedDiagnostics()
+            del delegate
+        if stage is None:
+            raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=path)
+        _STAGES[key] = stage
+    return stage
+
+
+def check_affine(m, *, file=None, track=None, times=None) -> None:
+    """Refuse projective matrices (column-vector ``m`` (n, 4, 4), last row not 0 0 0 1)."""
+    last = np.asarray(m)[:, 3, :]
+    off = np.abs(last - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
+    bad = np.flatnonzero(~(off <= PROJECTIVE_TOL))  # NaN counts as bad
+    if bad.size:
+        i = int(bad[0])
+        raise KeybakeError(
+            f"expected an affine local transform (last row 0 0 0 1 in column-vector form), got a projective "
+            f"one with last row {np.round(last[i], 12).tolist()}; keybake bakes translation, rotation and scale only",
+            file=file, track=track, time=None if times is None else float(times[i]))
+
+
+def local_trs(rows, *, file=None, track=None, times=None):
+    """T, R, S of row-vector ``GfMatrix4d`` values (n, 4, 4), refusing projective ones.
+
+    Returns ``(translation (n, 3), rotation (n, 4), scale (n, 3), sheared (n,))``.
+    """
+    m = np.swapaxes(np.asarray(rows, dtype=np.float64).reshape(-1, 4, 4), 1, 2)
+    check_affine(m, file=file, track=track, times=times)
+    try:
+        return trs_from_matrix(m)
+    except KeybakeError as exc:  # the key index of a prim is its time
+        time = None if exc.key is None or times is None else float(times[exc.key])
+        exc.channel = exc.key = None
+        raise exc.with_context(file=file, track=track, time=time)
+
+
+def _times(times) -> np.ndarray:
+    return np.asarray(times, dtype=np.float64).reshape(-1)
+
+
+class UsdXformOrigin:
+    """OpenUSD's local transform of one xformable prim.
+
+    Parameters
+    ----------
+    path : str
+        The USD file (absolute path).
+    prim : str
+        The prim path.
+    file : str, optional
+        The file as the user named it, for messages.
+    """
+
+    __slots__ = ("path", "prim", "file")
+
+    def __init__(self, path: str, prim: str, file: str | None = None):
+        self.path, self.prim, self.file = str(path), str(prim), file or str(path)
+
+    def __getstate__(self):
+        return (self.path, self.prim, self.file)
+
+    def __setstate__(self, state):
+        self.path, self.prim, self.file = state
+
+    def __repr__(self) -> str:
+        return f"UsdXformOrigin({self.path!r}, {self.prim!r})"
+
+    def matrices(self, times) -> np.ndarray:
+        """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4)."""
+        from pxr import Tf, Usd, UsdGeom
+
+        xf = UsdGeom.Xformable(cached_stage(self.path).GetPrimAtPath(self.prim))
+        if not xf:
+            raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
+        try:
+            rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
+        except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
+            raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
+                               file=self.file, track=self.prim) from None
+        return np.array(rows, dtype=np.float64).reshape(-1, 4, 4)
+
+    def evaluate(self, times):
+        """``(translation (m, 3), rotation (m, 4) w first, scale (m, 3))`` as OpenUSD plays them at ``times``."""
+        times = _times(times)
+        t, r, s, _ = local_trs(self.matrices(times), file=self.file, track=self.prim, times=times)
+        return t, r, s
+
+
+class UsdJointOrigin:
+    """OpenUSD's (``UsdSkelAnimQuery``) local transform of one joint of a SkelAnimation.
+
+    All joints of an animation are computed together, so the last evaluation
+    is cached and shared by the sibling joints asking for the same times.
+    """
+
+    __slots__ = ("path", "prim", "joint", "index", "file")
+    _last: dict = {}
+
+    def __init__(self, path: str, prim: str, joint: str, index: int, file: str | None = None):
+        self.path, self.prim, self.joint, self.index = str(path), str(prim), str(joint), int(index)
+        self.file = file or str(path)
+
+    def __getstate__(self):
+        return (self.path, self.prim, self.joint, self.index, self.file)
+
+    def __setstate__(self, state):
+        self.path, self.prim, self.joint, self.index, self.file = state
+
+    def __repr__(self) -> str:
+        return f"UsdJointOrigin({self.path!r}, {self.prim!r}, {self.joint!r})"
+
+    def _all_joints(self, times: np.ndarray):
+        from pxr import Usd, UsdSkel
+
+        key = (self.path, self.prim, times.tobytes())
+        hit = UsdJointOrigin._last.get("key")
+        if hit == key:
+            return UsdJointOrigin._last["value"]
+        prim = cached_stage(self.path).GetPrimAtPath(self.prim)
+        query = UsdSkel.Cache().GetAnimQuery(prim)
+        if not query:
+            raise KeybakeError("expected a SkelAnimation, got none at this path", file=self.file, track=self.prim)
+        tr, rot, sc = [], [], []
+        for t in times.tolist():
+            result = query.ComputeJointLocalTransformComponents(Usd.TimeCode(t))
+            if not result or len(result) != 3:
+                raise KeybakeError("OpenUSD could not compute the joint transforms", file=self.file,
+                                   track=self.prim, time=t)
+            a, b, c = result
+            tr.append(np.asarray(a, dtype=np.float64))
+            rot.append(np.asarray(b, dtype=np.float64)[:, [3, 0, 1, 2]])  # Vt.QuatfArray view is x, y, z, w
+            sc.append(np.asarray(c, dtype=np.float64))
+        value = (np.stack(tr), np.stack(rot), np.stack(sc))
+        UsdJointOrigin._last = {"key": key, "value": value}
+        return value
+
+    def evaluate(self, times):
+        """``(translation (m, 3), rotation (m, 4) w first unit, scale (m, 3))`` of this joint at ``times``."""
+        times = _times(times)
+        tr, rot, sc = self._all_joints(times)
+        if rot.shape[1] <= self.index:
+            raise KeybakeError(f"expected joint {self.joint!r} in the animation, got {rot.shape[1]} joints",
+                               file=self.file, track=f"{self.prim}[{self.joint}]")
+        q = rot[:, self.index]
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        return tr[:, self.index].copy(), q, sc[:, self.index].copy()
