@@ -22,7 +22,8 @@ import os
 import numpy as np
 
 from ..errors import KeybakeError
-from ..matrix import trs_from_matrix
+from ..matrix import SINGULAR_TOL, trs_from_matrix
+from ..quaternion import quat_from_matrix, quat_make_continuous
 
 __all__ = ["UsdXformOrigin", "UsdJointOrigin", "cached_stage", "local_trs", "PROJECTIVE_TOL"]
 
@@ -68,19 +69,66 @@ def check_affine(m, *, file=None, track=None, times=None) -> None:
             file=file, track=track, time=None if times is None else float(times[i]))
 
 
-def local_trs(rows, *, file=None, track=None, times=None):
+def _singular_rotation(a) -> np.ndarray:
+    """Rotation matrices (k, 3, 3) of 3x3 parts ``a`` with a zero column (a scale passing through 0).
+
+    The non-zero columns give their directions; a single zero column is
+    completed by the cross product of the other two (det +1).  With two or
+    more zero columns the rotation is not defined by the matrix: identity.
+    """
+    norms = np.linalg.norm(a, axis=1)  # (k, 3) column lengths
+    big = np.maximum(norms.max(axis=1, keepdims=True), 1e-300)
+    zero = norms <= 1e-12 * big
+    unit = a / np.where(zero, 1.0, norms)[:, None, :]
+    out = np.tile(np.eye(3), (len(a), 1, 1))
+    one = zero.sum(axis=1) == 1
+    for j in range(3):
+        rows = one & zero[:, j]
+        if rows.any():
+            u = unit[rows]
+            u[:, :, j] = np.cross(u[:, :, (j + 1) % 3], u[:, :, (j + 2) % 3])
+            out[rows] = u
+    return out
+
+
+def local_trs(rows, *, file=None, track=None, times=None, zero_scale_ok: bool = False):
     """T, R, S of row-vector ``GfMatrix4d`` values (n, 4, 4), refusing projective ones.
+
+    ``zero_scale_ok`` admits samples whose scale passes through zero (a
+    1 -> -1 flip interpolated by USD): their scale is the column lengths
+    and their rotation is completed from the other columns.
 
     Returns ``(translation (n, 3), rotation (n, 4), scale (n, 3), sheared (n,))``.
     """
     m = np.swapaxes(np.asarray(rows, dtype=np.float64).reshape(-1, 4, 4), 1, 2)
     check_affine(m, file=file, track=track, times=times)
+    if zero_scale_ok and np.all(np.isfinite(m)):
+        a = m[:, :3, :3]
+        sv = np.linalg.svd(a, compute_uv=False)
+        singular = sv[:, -1] <= SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300)
+        if singular.any():
+            return _with_singular(m, singular)
     try:
         return trs_from_matrix(m)
     except KeybakeError as exc:  # the key index of a prim is its time
         time = None if exc.key is None or times is None else float(times[exc.key])
         exc.channel = exc.key = None
         raise exc.with_context(file=file, track=track, time=time)
+
+
+def _with_singular(m, singular):
+    """:func:`trs_from_matrix` for the regular rows, column lengths and completed rotations for the others."""
+    n = len(m)
+    translation, rotation, scale = m[:, :3, 3].copy(), np.zeros((n, 4)), np.zeros((n, 3))
+    sheared = np.zeros(n, bool)
+    if (~singular).any():
+        translation[~singular], rotation[~singular], scale[~singular], sheared[~singular] = trs_from_matrix(m[~singular])
+    a = m[singular, :3, :3]
+    rot = _singular_rotation(a)
+    rotation[singular] = quat_from_matrix(rot)
+    # signed scale along the rotation's axes: diag(Rᵀ A)
+    scale[singular] = np.einsum("kij,kij->kj", rot, a)
+    return translation, quat_make_continuous(rotation), scale, sheared
 
 
 def _times(times) -> np.ndarray:
@@ -131,7 +179,8 @@ class UsdXformOrigin:
     def evaluate(self, times):
         """``(translation (m, 3), rotation (m, 4) w first, scale (m, 3))`` as OpenUSD plays them at ``times``."""
         times = _times(times)
-        t, r, s, _ = local_trs(self.matrices(times), file=self.file, track=self.prim, times=times)
+        t, r, s, _ = local_trs(self.matrices(times), file=self.file, track=self.prim, times=times,
+                               zero_scale_ok=True)
         return t, r, s
 
 
