@@ -38,7 +38,14 @@ import os
 import re
 
 import numpy as np
-from pxr import Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils
+
+# OpenUSD memory-maps .usdc files; one truncated while it is read would kill
+# the process with SIGBUS.  With pread it raises an error we report instead.
+# (Read by OpenUSD when it first opens a crate file, so setting it here, before
+# any stage is opened, is enough; a value the user set is kept.)
+os.environ.setdefault("USDC_USE_PREAD", "1")
+
+from pxr import Pcp, Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdUtils  # noqa: E402
 
 from ..errors import KeybakeError, warn
 from ..euler import euler_from_quat, quat_from_euler
@@ -46,6 +53,8 @@ from ..matrix import matrix_from_trs, trs_from_matrix
 from ..model import EULER_ORDERS, Animation, Track
 from ..quaternion import quat_angle, quat_make_continuous
 from . import USD_EXTENSIONS, Format, register, usda_text
+from .usd_checks import animated_times, euler_is_faithful, vet_ops
+from .usd_origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs, remember_stage
 
 __all__ = ["read_usd", "write_usd", "validation_errors", "USD_LAYOUTS", "USD_OPS", "PRECISIONS"]
 
@@ -182,48 +191,75 @@ def _authored_signs(ops, times, rotation) -> np.ndarray:
 
     The decomposed matrices lose the sign; keeping the authored one lets
     ``inspect`` report sign flips in the source.  Unchanged when the orient op
-    is not the prim's only rotation or does not reproduce it.
+    is not the prim's only rotation, is blocked at a key, or does not
+    reproduce it.
     """
     rot = [op for op in ops if _op_type(op) in _ROTATION_OPS]
     if len(rot) != 1 or _op_type(rot[0]) != "orient" or rot[0].IsInverseOp():
         return rotation
-    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in (rot[0].Get(t) for t in times)], dtype=np.float64)
+    values = [rot[0].Get(t) for t in times]
+    if any(q is None for q in values):
+        return rotation
+    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64)
     if authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
         return rotation
     return np.where(np.sum(authored * rotation, axis=1, keepdims=True) < 0, -rotation, rotation)
 
 
-def _xform_track(prim, file: str, parent: str | None) -> Track | None:
-    """The track of one xformable prim, or None when nothing is time-sampled."""
+def _refuse_nan_samples(ops, file: str, path: str) -> None:
+    """A NaN or Inf in any op's authored samples is refused (OpenUSD would turn a NaN orient into identity)."""
+    for op in ops:
+        attr = op.GetAttr()
+        for t in attr.GetTimeSamples():
+            value = attr.Get(t)
+            if value is None:  # a value block
+                continue
+            if not np.all(np.isfinite(np.asarray(_plain(value), dtype=np.float64))):
+                raise KeybakeError(f"{op.GetOpName()}: expected finite numbers, got NaN or Inf",
+                                   file=file, track=path, time=float(t))
+
+
+def _plain(value):
+    """Numbers of a Gf value (quaternions as w, x, y, z)."""
+    if hasattr(value, "GetReal"):
+        return [value.GetReal(), *value.GetImaginary()]
+    return value
+
+
+def _source_text(ops, splines) -> str:
+    rot_names = [op.GetOpName() for op in ops if _op_type(op) in _ROTATION_OPS]
+    text = "usd:" + (",".join(rot_names) if rot_names else "xformOp")
+    if splines:
+        text += " spline " + ",".join(f"{name} ({count} knots)" for name, count in splines)
+    return text
+
+
+def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -> Track | None:
+    """The track of one xformable prim, or None when nothing is time-sampled or splined."""
+    path = str(prim.GetPath())
+    vet_ops(prim, file=file)
     xf = UsdGeom.Xformable(prim)
     ops = xf.GetOrderedXformOps()
-    samples = [np.asarray(op.GetTimeSamples(), dtype=np.float64) for op in ops]
-    if not any(s.size for s in samples):
+    times, splines = animated_times(ops)
+    if not times.size:
         return None
-    path = str(prim.GetPath())
-    times = np.unique(np.concatenate(samples))
+    _refuse_nan_samples(ops, file, path)
     # One C++ evaluation per key is unavoidable; everything after is one
     # vectorised decomposition for the whole prim.
     rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
-    try:
-        translation, rotation, scale, sheared = trs_from_matrix(np.swapaxes(rows, 1, 2))
-    except KeybakeError as exc:  # the key index of a prim is its time
-        time = None if exc.key is None else float(times[exc.key])
-        exc.channel = exc.key = None
-        raise exc.with_context(file=file, track=path, time=time)
+    translation, rotation, scale, sheared = local_trs(rows, file=file, track=path, times=times)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
         warn(f"shear dropped at {int(sheared.sum())} of {len(times)} keys (the local matrix is not T·R·S)",
              file=file, where=f"{path} t={times[first]:g}")
     euler = order = None
     rot_op = _single_rotate_op(ops)
-    if rot_op is not None:
+    if rot_op is not None and euler_is_faithful(ops, rot_op, times.tolist()):
         euler, order = _authored_euler(rot_op, times.tolist(), rotation)
     rotation = _authored_signs(ops, times.tolist(), rotation)
-    rot_names = [op.GetOpName() for op in ops if _op_type(op) in _ROTATION_OPS]
-    source = "usd:" + (",".join(rot_names) if rot_names else "xformOp")
+    origin = UsdXformOrigin(source_file, path, file) if source_file else None
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
-                 parent=parent, euler=euler, euler_order=order, source=source)
+                 parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
 
 
 def _skel_channel(attr, times, joints, default, width, path, file):
@@ -242,7 +278,7 @@ def _skel_channel(attr, times, joints, default, width, path, file):
     return out
 
 
-def _skel_tracks(prim, file: str, fallback_time: float) -> list[Track]:
+def _skel_tracks(prim, file: str, fallback_time: float, source_file: str | None) -> list[Track]:
     """One track per joint of a UsdSkelAnimation."""
     anim = UsdSkel.Animation(prim)
     path = str(prim.GetPath())
@@ -269,8 +305,9 @@ def _skel_tracks(prim, file: str, fallback_time: float) -> list[Track]:
         warn(f"non-unit quaternion normalised (length {norm[i, j]:.6g})", file=file,
              where=f"{path} rotations[{j}] t={times[i]:g}")
     rotation = rotation / norm[..., None]
+    origin = (lambda j, joint: UsdJointOrigin(source_file, path, joint, j, file)) if source_file else (lambda j, joint: None)  # noqa: E731
     return [Track(name=path, joint=joint, times=times, translation=translation[:, j],
-                  rotation=rotation[:, j], scale=scale[:, j], source="usd:SkelAnimation")
+                  rotation=rotation[:, j], scale=scale[:, j], source="usd:SkelAnimation", origin=origin(j, joint))
             for j, joint in enumerate(joints)]
 
 
@@ -310,25 +347,66 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
     """
     path = str(path)
     file = label or path
+    # a stage kept from an earlier read holds its layers: drop it, or a file
+    # changed on disk since would be read as it was
+    clear_stage_cache()
     stage = _open_stage(path, file)
     timing = _stage_timing(stage)
     fallback = timing.get("start_time_code", 0.0)
-    tracks: list[Track] = []
-    names: set = set()
-    with _captured_diagnostics():
-        for prim in stage.Traverse():
-            prim_path = str(prim.GetPath())
-            if not _selected(prim_path, select):
-                continue
-            if prim.IsA(UsdSkel.Animation):
-                tracks.extend(_skel_tracks(prim, file, fallback))
-            elif prim.IsA(UsdGeom.Xformable):
-                track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names))
-                if track is not None:
-                    tracks.append(track)
-                    names.add(prim_path)
+    source_file = remember_stage(path, stage)
+    try:
+        with _captured_diagnostics() as messages:
+            tracks = _traverse(stage, file, select, fallback, source_file)
+            _warn_instanced(stage, file, select)
+    except Tf.CppException as exc:  # e.g. a .usdc truncated while it is read (USDC_USE_PREAD)
+        raise KeybakeError(f"OpenUSD could not read the file (changed or truncated while read?): "
+                           f"{_clean(str(exc).splitlines()[0])}", file=file) from None
+    for text in dict.fromkeys(messages):  # once each, with the path as the user typed it
+        warn(f"OpenUSD: {text.replace(os.path.abspath(path), file)}", file=file)
     return Animation(tracks=tracks, metadata=_stage_metadata(stage), source_path=os.path.abspath(path)
                      if label is None else None, **timing)
+
+
+def _traverse(stage, file: str, select, fallback: float, source_file: str) -> list[Track]:
+    """The tracks of the stage's animated xformables and SkelAnimations, parents first."""
+    tracks: list[Track] = []
+    names: set = set()
+    for prim in stage.Traverse():
+        prim_path = str(prim.GetPath())
+        if not _selected(prim_path, select):
+            continue
+        if prim.IsA(UsdSkel.Animation):
+            tracks.extend(_skel_tracks(prim, file, fallback, source_file))
+        elif prim.IsA(UsdGeom.Xformable):
+            track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names), source_file)
+            if track is not None:
+                tracks.append(track)
+                names.add(prim_path)
+    return tracks
+
+
+def _is_animated(prim) -> bool:
+    if prim.IsA(UsdSkel.Animation):
+        return True
+    if not prim.IsA(UsdGeom.Xformable):
+        return False
+    return any(op.GetNumTimeSamples() or op.GetAttr().HasSpline() for op in UsdGeom.Xformable(prim).GetOrderedXformOps())
+
+
+def _warn_instanced(stage, file: str, select) -> None:
+    """One warning per prototype whose animated descendants are not baked (instance proxies can't be overridden)."""
+    for proto in stage.GetPrototypes():
+        instances = [str(p.GetPath()) for p in proto.GetInstances()]
+        inside = [p for p in Usd.PrimRange(proto) if p != proto and _is_animated(p)]
+        if not instances or not inside:
+            continue
+        example = instances[0] + str(inside[0].GetPath())[len(str(proto.GetPath())):]
+        if select and not any(_selected(i + str(p.GetPath())[len(str(proto.GetPath())):], select)
+                              for i in instances for p in inside):
+            continue
+        warn(f"{len(inside)} animated prim(s) inside {len(instances)} instance(s) are not baked (e.g. {example}): "
+             f"an instance proxy cannot be overridden; bake the prim the instances reference, or make "
+             f"{instances[0]} not instanceable", file=file, where=instances[0])
 
 
 # --------------------------------------------------------------------------

@@ -25,7 +25,8 @@ from ..errors import KeybakeError
 from ..matrix import SINGULAR_TOL, trs_from_matrix
 from ..quaternion import quat_from_matrix, quat_make_continuous
 
-__all__ = ["UsdXformOrigin", "UsdJointOrigin", "cached_stage", "local_trs", "PROJECTIVE_TOL"]
+__all__ = ["UsdXformOrigin", "UsdJointOrigin", "cached_stage", "remember_stage", "clear_stage_cache", "local_trs",
+           "check_affine", "PROJECTIVE_TOL"]
 
 #: A last row (column-vector form) farther than this from (0, 0, 0, 1) is projective.
 PROJECTIVE_TOL = 1e-9
@@ -54,6 +55,22 @@ def cached_stage(path: str):
             raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=path)
         _STAGES[key] = stage
     return stage
+
+
+def remember_stage(path: str, stage) -> str:
+    """Cache the reader's open ``stage`` for ``path``; return the key origins use (absolute path).
+
+    The origins of a file read through a temporary copy (stdin) evaluate
+    the same open stage, in this process.
+    """
+    key = os.path.abspath(path)
+    _STAGES[key] = stage
+    return key
+
+
+def clear_stage_cache() -> None:
+    """Forget every cached stage (they stay open while cached)."""
+    _STAGES.clear()
 
 
 def check_affine(m, *, file=None, track=None, times=None) -> None:
