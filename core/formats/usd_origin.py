@@ -21,7 +21,7 @@ import os
 
 import numpy as np
 
-from ..errors import KeybakeError
+from ..errors import KeybakeError, warn
 from ..matrix import SINGULAR_TOL, trs_from_matrix
 from ..quaternion import quat_from_matrix, quat_make_continuous
 
@@ -196,8 +196,12 @@ class UsdXformOrigin:
     def evaluate(self, times):
         """``(translation (m, 3), rotation (m, 4) w first, scale (m, 3))`` as OpenUSD plays them at ``times``."""
         times = _times(times)
-        t, r, s, _ = local_trs(self.matrices(times), file=self.file, track=self.prim, times=times,
-                               zero_scale_ok=True)
+        t, r, s, sheared = local_trs(self.matrices(times), file=self.file, track=self.prim, times=times,
+                                     zero_scale_ok=True)
+        if np.any(sheared):  # e.g. a non-uniform scale before a rotate op, or a lerped matrix
+            first = int(np.flatnonzero(sheared)[0])
+            warn(f"shear dropped at {int(sheared.sum())} of {len(times)} samples (OpenUSD's local matrix there "
+                 f"is not T·R·S)", file=self.file, track=self.prim, time=float(times[first]))
         return t, r, s
 
 
