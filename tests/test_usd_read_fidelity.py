@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from pxr import Usd, UsdGeom
+from scipy.spatial.transform import Rotation
 
 import keybake
 from keybake.cli.main import cli
@@ -71,9 +72,32 @@ def test_value_block_reads_as_usd_plays_it():
                            atol=1e-6)
 
 
-def test_mirror_before_the_rotate_op_does_not_keep_authored_angles():
-    """testHWFaceCulling: T·S·R with S = (-1, 1, 1): the angles would be composed as T·R·S."""
-    anim, _ = load_recording(fid("mirror.usda"))
+def _ry_times_scale(deg, scale):
+    """Column-vector Ry(deg)·diag(scale) (scipy)."""
+    return Rotation.from_euler("y", deg, degrees=True).as_matrix() * np.asarray(scale)[None, :]
+
+
+def test_mirror_before_the_rotate_op_keeps_angles_that_compose_as_trs():
+    """testHWFaceCulling: T·S·R with S = (-1, 1, 1); the angles kept must compose as T·R·S between keys too."""
+    path = fid("mirror.usda")
+    anim, _ = load_recording(path)
+    track = anim.tracks[0]
+    assert track.euler_order == "Y"
+    for i, t in enumerate(track.times):
+        assert np.allclose(_ry_times_scale(track.euler[i, 1], track.scale[i]), usd_matrix(path, "/World/Mirror", t)[:3, :3],
+                           atol=1e-6)
+    # between the two mirrored keys (2, 3) the lerped angle must be what USD plays
+    i = track.times.tolist().index(2.0)
+    for u in (0.25, 0.5, 0.75):
+        angle = (1 - u) * track.euler[i, 1] + u * track.euler[i + 1, 1]
+        want = usd_matrix(path, "/World/Mirror", 2.0 + u)[:3, :3]
+        assert np.allclose(_ry_times_scale(angle, track.scale[i]), want, atol=1e-5)
+
+
+def test_non_uniform_scale_before_the_rotate_op_does_not_keep_angles(tmp_path):
+    path = tmp_path / "squash.usda"
+    path.write_text(open(fid("mirror.usda")).read().replace("(-1, 1, 1)", "(-2, 1, 1)"))
+    anim, _ = load_recording(str(path))
     assert anim.tracks[0].euler is None
 
 

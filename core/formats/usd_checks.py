@@ -7,12 +7,12 @@
 * :func:`animated_times` -- the union of the ops' time samples and spline
   knot times (``Ts``; layer offsets applied by ``UsdAttribute.GetSpline``),
   plus a description of the splines for ``Track.source``.
-* :func:`euler_is_faithful` -- authored rotate-op angles may stand for the
+* :func:`euler_signs` -- authored rotate-op angles may stand for the
   track's rotation only when the ops around the rotate op leave its
-  rotation alone: before it only translations and uniform scales (which
-  commute with it), after it only translations and scales.  A mirror
-  before the rotate op (``translate, scale x=-1, rotateY``) turns ``Ry(a)``
-  into ``Ry(-a)`` and fails this.
+  rotation alone: before it only translations and scales uniform in
+  magnitude, after it only translations and scales.  A mirror before the
+  rotate op (``translate, scale x=-1, rotateY``, testHWFaceCulling) turns
+  ``Ry(a)`` into ``Ry(-a)``: the angles are kept with that sign.
 
 OpenUSD value types are checked by their ``Sdf`` type names.
 """
@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import KeybakeError
 
-__all__ = ["vet_ops", "animated_times", "euler_is_faithful", "op_type_of", "OP_VALUE_TYPES"]
+__all__ = ["vet_ops", "animated_times", "euler_signs", "op_type_of", "OP_VALUE_TYPES"]
 
 _VEC3 = ("double3", "float3", "half3")
 _SCALAR = ("double", "float", "half")
@@ -108,26 +108,42 @@ def animated_times(ops):
     return times, splines
 
 
-def _uniform_scale_values(op, times) -> bool:
+def _mirror_signs(op, times):
+    """(n, 3) signs of a scale op that is uniform in magnitude (c·F, F = diag(±1)) at ``times``, else None."""
     values = [op.Get(t) for t in times]
     if any(v is None for v in values):
-        return False
+        return None
     arr = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
     if arr.shape[1] != 3:
-        return False
-    return bool(np.all(np.ptp(arr, axis=1) <= 1e-12 * np.abs(arr).max(axis=1)) and np.all(arr[:, 0] != 0))
+        return None
+    mag = np.abs(arr)
+    if not (np.all(np.ptp(mag, axis=1) <= 1e-12 * mag.max(axis=1)) and np.all(mag[:, 0] > 0)):
+        return None
+    return np.sign(arr)
 
 
-def euler_is_faithful(ops, rot_op, times) -> bool:
-    """True when ``rot_op``'s angles, composed as T·R·S, give the prim's rotation between keys too."""
+def euler_signs(ops, rot_op, times):
+    """Per-key factors (n, 3) that turn ``rot_op``'s authored angles into the prim's own rotation, or None.
+
+    A scale ``c·F`` (F = diag(±1)) before the rotate op commutes with it up
+    to conjugation: ``F·R_k(a)·F = R_k(det F · F_kk · a)``, so the angles
+    about each axis k are multiplied by ``det F · F_kk`` and the mirror moves
+    into the scale.  Anything else before it (another rotation, a
+    non-uniform scale, a matrix) or a value block at a key: None.  After it
+    only translations and scales may follow.
+    """
     index = next(i for i, op in enumerate(ops) if op.GetOpName() == rot_op.GetOpName())
     if any(v is None for v in (rot_op.Get(t) for t in times)):
-        return False  # a value block: the op contributes nothing there
+        return None  # a value block: the op contributes nothing there
+    signs = np.ones((len(times), 3))
     for op in ops[:index]:
         kind = op_type_of(op.GetOpName())
         if kind.startswith("translate"):
             continue
-        if kind == "scale" and _uniform_scale_values(op, times):
-            continue
-        return False
-    return all(op_type_of(op.GetOpName()).startswith(("translate", "scale")) for op in ops[index + 1:])
+        f = _mirror_signs(op, times) if kind == "scale" else None
+        if f is None:
+            return None
+        signs *= f
+    if not all(op_type_of(op.GetOpName()).startswith(("translate", "scale")) for op in ops[index + 1:]):
+        return None
+    return np.prod(signs, axis=1, keepdims=True) * signs

@@ -51,9 +51,9 @@ from ..errors import KeybakeError, warn
 from ..euler import euler_from_quat, quat_from_euler
 from ..matrix import matrix_from_trs, trs_from_matrix
 from ..model import EULER_ORDERS, Animation, Track
-from ..quaternion import quat_angle, quat_make_continuous
+from ..quaternion import quat_angle, quat_make_continuous, quat_multiply
 from . import USD_EXTENSIONS, Format, register, usda_text
-from .usd_checks import animated_times, euler_is_faithful, vet_ops
+from .usd_checks import animated_times, euler_signs, vet_ops
 from .usd_origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs, remember_stage
 
 __all__ = ["read_usd", "write_usd", "validation_errors", "USD_LAYOUTS", "USD_OPS", "PRECISIONS"]
@@ -172,8 +172,16 @@ def _single_rotate_op(ops):
     return rot[0]
 
 
-def _authored_euler(op, times, rotation):
-    """(euler (n, 3) degrees, order) of ``op`` at ``times`` if it matches ``rotation``."""
+def _authored_euler(op, times, rotation, scale, signs):
+    """(euler (n, 3) degrees, order, rotation, scale) of ``op`` at ``times`` if they give the prim's rotation.
+
+    ``signs`` (n, 3) turn the authored angles into the prim's own rotation
+    (:func:`euler_signs`).  The decomposition may have put a mirror on
+    another axis than the file did (``R·diag(s)`` is also ``(R·H)·diag(F·s)``
+    for a half turn H flipping two axes F); rotation and scale are then
+    re-expressed so that they agree with the angles.  (None, None, rotation,
+    scale) when the angles do not reproduce the rotation.
+    """
     order = _ROTATE_ORDERS[_op_type(op)]
     values = np.array([op.Get(t) for t in times], dtype=np.float64)
     if order in _AXIS_SLOT:
@@ -181,9 +189,23 @@ def _authored_euler(op, times, rotation):
         euler[:, _AXIS_SLOT[order]] = values.reshape(-1)
     else:
         euler = values.reshape(-1, 3)
-    if np.max(quat_angle(quat_from_euler(euler, order), rotation)) > _EULER_AGREE:
-        return None, None
-    return euler, order
+    euler = euler * signs + 0.0  # + 0.0: no -0 angles
+    want = quat_from_euler(euler, order)
+    best_r, best_s = rotation.copy(), scale.copy()
+    best = quat_angle(want, rotation)
+    for axis in range(3):
+        half = np.zeros(4)
+        half[1 + axis] = 1.0
+        r = quat_multiply(rotation, half)
+        flip = -np.ones(3)
+        flip[axis] = 1.0
+        angle = quat_angle(want, r)
+        better = angle < best
+        best = np.where(better, angle, best)
+        best_r[better], best_s[better] = r[better], (scale * flip)[better]
+    if np.max(best) > _EULER_AGREE:
+        return None, None, rotation, scale
+    return euler, order, quat_make_continuous(best_r), best_s
 
 
 def _authored_signs(ops, times, rotation) -> np.ndarray:
@@ -254,8 +276,9 @@ def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -
              file=file, where=f"{path} t={times[first]:g}")
     euler = order = None
     rot_op = _single_rotate_op(ops)
-    if rot_op is not None and euler_is_faithful(ops, rot_op, times.tolist()):
-        euler, order = _authored_euler(rot_op, times.tolist(), rotation)
+    signs = euler_signs(ops, rot_op, times.tolist()) if rot_op is not None else None
+    if signs is not None:
+        euler, order, rotation, scale = _authored_euler(rot_op, times.tolist(), rotation, scale, signs)
     rotation = _authored_signs(ops, times.tolist(), rotation)
     origin = UsdXformOrigin(source_file, path, file) if source_file else None
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
