@@ -182,7 +182,7 @@ def test_usdc_truncated_while_read_is_an_error_not_sigbus(tmp_path):
     stage.Save()
     del stage
     script = f"""
-import os, keybake.formats.usd_format as u
+import os, keybake.formats.usd.read as u
 from pxr import Usd
 stage = Usd.Stage.Open({str(src)!r})
 attr = stage.GetPrimAtPath('/A').GetAttribute('xformOp:translate')

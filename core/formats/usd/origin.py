@@ -21,9 +21,9 @@ import os
 
 import numpy as np
 
-from ..errors import KeybakeError, warn
-from ..matrix import SINGULAR_TOL, trs_from_matrix
-from ..quaternion import quat_from_matrix, quat_make_continuous
+from ...errors import KeybakeError, warn
+from ...matrix import SINGULAR_TOL, trs_from_matrix
+from ...quaternion import quat_from_matrix, quat_make_continuous
 
 __all__ = ["UsdXformOrigin", "UsdJointOrigin", "cached_stage", "remember_stage", "clear_stage_cache", "local_trs",
            "check_affine", "PROJECTIVE_TOL"]

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import KeybakeError
+from ...errors import KeybakeError
 
 __all__ = ["vet_ops", "animated_times", "euler_signs", "op_type_of", "OP_VALUE_TYPES"]
 
