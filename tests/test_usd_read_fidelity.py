@@ -197,3 +197,17 @@ print('USDC_USE_PREAD', os.environ.get('USDC_USE_PREAD'))
                          env={k: v for k, v in os.environ.items() if k != "USDC_USE_PREAD"})
     assert out.returncode == 0, (out.returncode, out.stderr[-500:])
     assert "USDC_USE_PREAD 1" in out.stdout
+
+
+def test_composition_warning_printed_once_per_bake(tmp_path):
+    (tmp_path / "ref.usda").write_text(open(fid("spin3.usda")).read().replace(
+        'def Xform "Top"\n', 'def Xform "Top" (\n    references = @./nothere.usda@\n)\n'))
+    out = subprocess.run([sys.executable, "-m", "keybake.cli.main", "resample", "ref.usda", "-o", "out.usda",
+                          "--method", "euler"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stderr.splitlines() if "nothere.usda" in ln]
+    assert len(lines) == 1 and lines[0].startswith("keybake: warning: ref.usda: OpenUSD"), out.stderr
+    # a second read in one process reports it again
+    for _ in range(2):
+        _, caught = load_recording(str(tmp_path / "ref.usda"))
+        assert len([w for w in caught if "nothere.usda" in w.what]) == 1

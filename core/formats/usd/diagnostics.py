@@ -8,13 +8,20 @@ cleans them (:func:`clean`) and reports them as ``KeybakeWarning`` s or
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 
-from pxr import Pcp, Tf, Usd, UsdUtils
+# OpenUSD memory-maps .usdc files; one truncated while it is read would kill
+# the process with SIGBUS.  With pread it raises an error we report instead.
+# OpenUSD reads the setting when it first opens a crate file, so setting it
+# here, before any stage is opened, is enough; a value the user set is kept.
+os.environ.setdefault("USDC_USE_PREAD", "1")
 
-from ...errors import KeybakeError, warn
+from pxr import Pcp, Tf, Usd, UsdUtils  # noqa: E402
 
-__all__ = ["clean", "tf_messages", "captured_diagnostics", "open_stage"]
+from ...errors import KeybakeError, warn  # noqa: E402
+
+__all__ = ["clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
 
 _PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__(::|_)")
 # The text parser names the PEGTL grammar rule it was matching; users need the place only.
@@ -46,8 +53,35 @@ def captured_diagnostics():
         del delegate
 
 
+#: (real path, message) of the OpenUSD warnings already issued in this process:
+#: the writer reopens the reader's stage, and each is reported once.
+_WARNED: set = set()
+# "In </A>: <text> (instantiating stage on stage @a.usda@ <0x55d…>)" repeats a composition error
+_INSTANTIATING = re.compile(r"^In <[^>]*>: (.*?)(?: \(instantiating stage on stage @.*@ <0x[0-9a-f]+>\))?$", re.S)
+
+
+def forget_warnings(path: str) -> None:
+    """A new read of ``path`` reports its warnings again."""
+    real = os.path.realpath(path)
+    for key in [k for k in _WARNED if k[0] == real]:
+        _WARNED.discard(key)
+
+
+def warn_once(path: str, file: str, text: str) -> None:
+    """Warn ``text`` about ``file`` unless it was already said about the same real file."""
+    key = (os.path.realpath(path), text)
+    if key not in _WARNED:
+        _WARNED.add(key)
+        warn(text, file=file)
+
+
 def open_stage(path: str, file: str) -> Usd.Stage:
-    """Open ``path`` fully loaded; refuse unreadable files and missing sublayers."""
+    """Open ``path`` fully loaded; refuse unreadable files and missing sublayers.
+
+    OpenUSD's warnings are reported once per file and process (a second
+    opening of the same file, e.g. by the writer, repeats none), and a
+    diagnostic that only repeats a composition error is dropped.
+    """
     with captured_diagnostics() as messages:
         try:
             stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
@@ -55,12 +89,16 @@ def open_stage(path: str, file: str) -> Usd.Stage:
             raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc)}", file=file) from None
     if stage is None:
         raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=file)
+    composition = []
     for err in stage.GetCompositionErrors():
         text = clean(err).replace(path, file)
         if isinstance(err, Pcp.ErrorInvalidSublayerPath):
             raise KeybakeError(f"expected every sublayer to open, got: {text}", file=file)
-        warn(f"OpenUSD composition error: {text}", file=file)
+        composition.append(clean(err))
+        warn_once(path, file, f"OpenUSD composition error: {text}")
     for text in dict.fromkeys(messages):  # keep order, drop repeats
-        if "sublayer" not in text:
-            warn(f"OpenUSD: {text}", file=file)
+        repeat = _INSTANTIATING.match(text)
+        if "sublayer" in text or (repeat and repeat.group(1).strip() in composition):
+            continue
+        warn_once(path, file, f"OpenUSD: {text.replace(path, file)}")
     return stage

@@ -43,12 +43,7 @@ import os
 
 import numpy as np
 
-# OpenUSD memory-maps .usdc files; one truncated while it is read would kill
-# the process with SIGBUS.  With pread it raises an error we report instead.
-# (Read by OpenUSD when it first opens a crate file, so setting it before any
-# stage is opened is enough; a value the user set is kept.)
-os.environ.setdefault("USDC_USE_PREAD", "1")
-
+from .diagnostics import captured_diagnostics, clean, forget_warnings, open_stage, warn_once  # first: sets USDC_USE_PREAD
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel  # noqa: E402
 
 from ...errors import KeybakeError, warn  # noqa: E402
@@ -56,7 +51,6 @@ from ...euler import quat_from_euler  # noqa: E402
 from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
 from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
-from .diagnostics import captured_diagnostics, clean, open_stage  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs, remember_stage  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
@@ -317,6 +311,7 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
     # a stage kept from an earlier read holds its layers: drop it, or a file
     # changed on disk since would be read as it was
     clear_stage_cache()
+    forget_warnings(path)  # reported again by this read, once (the writer's reopening repeats none)
     stage = open_stage(path, file)
     timing = _stage_timing(stage)
     fallback = timing.get("start_time_code", 0.0)
@@ -329,7 +324,7 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
         raise KeybakeError(f"OpenUSD could not read the file (changed or truncated while read?): "
                            f"{clean(str(exc).splitlines()[0])}", file=file) from None
     for text in dict.fromkeys(messages):  # once each, with the path as the user typed it
-        warn(f"OpenUSD: {text.replace(os.path.abspath(path), file)}", file=file)
+        warn_once(path, file, f"OpenUSD: {text.replace(os.path.abspath(path), file)}")
     return Animation(tracks=tracks, metadata=_stage_metadata(stage), source_path=os.path.abspath(path)
                      if label is None else None, **timing)
 
