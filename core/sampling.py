@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
 from .errors import KeybakeError
 
-__all__ = ["sample_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "BYTES_PER_SAMPLE"]
+__all__ = ["sample_times", "grid_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "BYTES_PER_SAMPLE"]
 
 EXTRAPOLATIONS = ("hold", "loop", "pingpong")
 #: Default ceiling on samples × tracks (``--max-samples``).
@@ -30,8 +31,77 @@ def _finite(name: str, value) -> float:
     return value
 
 
+#: Largest integer below which float64 integers are exact.
+_EXACT = 2.0 ** 53
+
+
+def _decimal(x: float) -> Fraction:
+    """The number as its shortest decimal text says (0.1 is 1/10): what the user typed or the file holds."""
+    return Fraction(repr(float(x)))
+
+
+def _rational_grid(start: float, step: Fraction, count: int):
+    """``start + k·step`` (k < count) correctly rounded, or None when the exact route does not apply.
+
+    Numbers are taken as their shortest decimals (:func:`_decimal`).  With
+    ``start = a/d``, ``step = b/c`` reduced, ``t_k = (a·c + k·b·d) / (c·d)``:
+    when the numerators and the denominator are integers below 2**53 they are
+    exact in float64, and one division rounds the exact quotient once
+    (3·24/60 gives 1.2, not 1.2000000000000002).
+    """
+    s = _decimal(start)
+    num0, num_step, den = s.numerator * step.denominator, step.numerator * s.denominator, s.denominator * step.denominator
+    last = abs(num0) + abs(num_step) * max(count - 1, 0)
+    if den >= _EXACT or last >= _EXACT:
+        return None
+    return (float(num0) + np.arange(count, dtype=np.float64) * float(num_step)) / float(den)
+
+
+def grid_times(start: float, end: float, step: float | None = None, *, rate=None, tracks: int = 1,
+               max_samples: int = MAX_SAMPLES) -> np.ndarray:
+    """``start, start + Δ, …`` up to ``end``, and ``end`` itself when the grid misses it.
+
+    Parameters
+    ----------
+    start, end : float
+    step : float, optional
+        Δ in time codes.
+    rate : (float, float), optional
+        ``(timeCodesPerSecond, fps)``: Δ = timeCodesPerSecond / fps as an
+        exact ratio (instead of ``step``).
+    """
+    if rate is not None:
+        tcps, fps = (_positive(n, v) for n, v in (("time_codes_per_second", rate[0]), ("fps", rate[1])))
+        exact = _decimal(tcps) / _decimal(fps)
+        step = tcps / fps
+    else:
+        step = _positive("step", step)
+        exact = _decimal(step)
+    # decide on the count first: a huge range or a tiny step must be refused
+    # here, before any array exists
+    span = _decimal(end) - _decimal(start)
+    with np.errstate(over="ignore"):
+        approx = (end - start) / step
+    count = (span // exact) + 1 if math.isfinite(approx) else math.inf  # an int, however large
+    _guard(count, tracks, max_samples)
+    count = int(count)
+    out = _rational_grid(start, exact, count)
+    if out is None:  # a start with many digits: exact offsets, one more rounding adding the start
+        offsets = _rational_grid(0.0, exact, count)
+        out = start + (offsets if offsets is not None else np.arange(count, dtype=np.float64) * step)
+    out = np.minimum(out, end)
+    if out[-1] < end:  # the range's end pose is always baked (as Maya's bakeResults does)
+        _guard(count + 1, tracks, max_samples)
+        out = np.append(out, end)
+    if out.size > 1 and not np.all(np.diff(out) > 0):
+        i = int(np.flatnonzero(np.diff(out) <= 0)[0])
+        raise KeybakeError(f"expected a step the time codes near {out[i]:g} can resolve, got {step:g} "
+                           f"(consecutive samples round to the same time)", param="fps" if rate else "step")
+    return out
+
+
 def sample_times(*, start: float, end: float, step: float | None = None, times=None,
-                 key_times=None, tracks: int = 1, max_samples: int = MAX_SAMPLES) -> np.ndarray:
+                 key_times=None, tracks: int = 1, max_samples: int = MAX_SAMPLES, rate=None) -> np.ndarray:
     """The sample times of a resample, in time codes.
 
     Parameters
@@ -40,7 +110,15 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
         Inclusive range; ``end >= start``.
     step : float, optional
         Δ between samples: ``t_k = start + k·Δ`` for
-        ``k = 0 … floor((end − start)/Δ + 1e-9)``, by multiplication.
+        ``k = 0 … floor((end − start)/Δ)`` (exactly), plus ``end`` itself
+        when the grid misses it.  Each time is the exact ``start + k·Δ``
+        correctly rounded when start and Δ are ratios of integers below
+        2**53 (the usual case: numbers are read as their shortest
+        decimals); with a start of many digits ``start + (k·Δ rounded)``
+        (within one ulp).
+    rate : (float, float), optional
+        ``(timeCodesPerSecond, fps)`` instead of ``step``: Δ is their exact
+        ratio (24/60 is 0.4 exactly, so 3 steps give 1.2).
     times : array_like, shape (m,), optional
         Explicit strictly increasing times (instead of ``step``), kept if
         inside [start, end].
@@ -71,17 +149,7 @@ def sample_times(*, start: float, end: float, step: float | None = None, times=N
                                f"(item {i + 1})", where="--times")
         out = out[(out >= start) & (out <= end)]
     else:
-        step = _positive("step", step)
-        # decide on the count in floating point first: a huge range or a tiny
-        # step must be refused here, before any array exists
-        span = (end - start) / step + 1e-9
-        count = math.floor(span) + 1 if math.isfinite(span) else math.inf  # an int, however large
-        _guard(count, tracks, max_samples)
-        out = start + np.arange(count, dtype=np.float64) * step
-        # the 1e-9 slack may admit a last sample a hair past the end
-        # (start 1e-15, end 1, step 1 -> 1.000000000000001): it is the end
-        if out.size and out[-1] > end:
-            out[-1] = end
+        out = grid_times(start, end, step, rate=rate, tracks=tracks, max_samples=max_samples)
     if key_times is not None:
         keys = np.asarray(key_times, dtype=np.float64)
         out = np.union1d(out, keys[(keys >= start) & (keys <= end)])

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import os
 
+from fractions import Fraction
+
 import numpy as np
 from hypothesis import strategies as st
 
@@ -191,6 +193,18 @@ def oracle_local_times(t, first, last, mode):
     return np.array(out)
 
 
+def exact_grid(start: float, end: float, step) -> np.ndarray:
+    """``start + k·step`` for ``k = 0 … floor((end − start)/step)``, each the exact rational rounded once
+    (numbers as their shortest decimals), plus ``end`` when the grid misses it (issue 9 §7)."""
+    s, e = Fraction(repr(float(start))), Fraction(repr(float(end)))
+    step = Fraction(repr(step)) if isinstance(step, float) else Fraction(step)
+    count = int((e - s) // step) + 1
+    t = [float(s + k * step) for k in range(count)]
+    if t[-1] < float(e):
+        t.append(float(e))
+    return np.array(t)
+
+
 def oracle_sample_times(doc: dict, args: list) -> np.ndarray:
     """Sample times of ``keybake resample`` from the CLI args (SPEC §5), independently."""
     opt = {}
@@ -205,10 +219,12 @@ def oracle_sample_times(doc: dict, args: list) -> np.ndarray:
         t = np.array([float(x) for x in opt["--times"].split(",")])
         t = t[(t >= start) & (t <= end)]
     else:
-        tcps = float(doc.get("timeCodesPerSecond", 24))
-        step = float(opt["--step"]) if "--step" in opt else tcps / float(opt.get("--fps", doc.get("framesPerSecond", tcps)))
-        count = int(np.floor((end - start) / step + 1e-9)) + 1
-        t = start + np.arange(count) * step
+        tcps = doc.get("timeCodesPerSecond", 24)
+        if "--step" in opt:
+            step = Fraction(opt["--step"])
+        else:
+            step = Fraction(repr(float(tcps))) / Fraction(opt.get("--fps", repr(float(doc.get("framesPerSecond", tcps)))))
+        t = exact_grid(start, end, step)
     if keep:
         t = np.union1d(t, keys[(keys >= start) & (keys <= end)])
     return t

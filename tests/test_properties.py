@@ -1,13 +1,15 @@
 """Properties of resampling that must hold for any input (hypothesis)."""
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 import pytransform3d.transformations as pt
 from hypothesis import assume, given, settings, strategies as st
 
 import keybake
-from helpers import R, continuous, make_anim, make_track, rot_err_deg, tracks_strategy, unit_quats
+from helpers import R, continuous, exact_grid, make_anim, make_track, rot_err_deg, tracks_strategy, unit_quats
 
 METHODS = ("slerp", "nlerp", "screw", "dlb", "euler", "step")
 SMOOTH = ("slerp", "nlerp", "screw", "dlb", "euler")
@@ -182,14 +184,23 @@ def test_sample_times_are_start_plus_k_step_and_keep_keys_adds_every_key(d, step
     end = float(d["times"][-1])
     out = keybake.resample(anim, step=step, start=start, end=end, keep_keys=keep)
     times = out.tracks[0].times
-    count = int(np.floor((end - start) / step + 1e-9)) + 1
-    grid = start + np.arange(count) * step  # multiplication, bit-exact
+    # exact start + k·step (within one ulp for a start of many digits), plus the end (issue 9 §7)
+    grid = exact_grid(start, end, step)
+
+    ulp = 4 * np.spacing(max(abs(start), abs(end), step))  # rounding of the terms start, k·step
+
+    def near(a, b):  # every time of a within a few ulps (of the terms) of some time of b
+        b = np.asarray(sorted(b))
+        i = np.clip(np.searchsorted(b, a), 1, len(b) - 1)
+        gap = np.minimum(np.abs(b[i] - a), np.abs(b[i - 1] - a))
+        return bool(np.all(gap <= ulp))
+
     if keep:
         assert set(d["times"].tolist()) <= set(times.tolist())
-        assert set(grid.tolist()) <= set(times.tolist())
-        assert set(times.tolist()) <= set(grid.tolist()) | set(d["times"].tolist())
+        assert near(grid, times)
+        assert near(times, np.concatenate([grid, d["times"]]))
     else:
-        np.testing.assert_array_equal(times, grid)
+        assert len(times) == len(grid) and near(times, grid)
     assert np.all(np.diff(times) > 0)
     assert out.start_time_code == times[0] and out.end_time_code == times[-1]
 
@@ -198,8 +209,8 @@ def test_sample_times_do_not_accumulate_error_over_many_steps():
     anim = make_anim(dict(times=np.array([0.0, 1e5])))
     times = keybake.resample(anim, step=0.1).tracks[0].times
     assert len(times) == 1_000_001
-    assert times[-1] == 0.0 + 1_000_000 * 0.1  # accumulation would drift by ~1e-6
-    assert times[777_777] == 777_777 * 0.1
+    assert times[-1] == 1e5  # accumulation would drift by ~1e-6
+    assert times[777_777] == float(Fraction(777_777, 10))  # correctly rounded, not 777_777 * 0.1
 
 
 @pytest.mark.parametrize("method", ["euler", "step"])

@@ -18,6 +18,7 @@ import scipy.linalg
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 from scipy.spatial.transform import Rotation, Slerp
 
+from helpers import exact_grid
 from usdhelpers import (GOLDEN, POS_TOL, ROT_TOL_DEG, assert_transforms_close, bake_json, fx, load_cases,
                         open_baked, run, split, tracks_by_key, transform_errors, trs_matrices, usd_key_times,
                         usd_local, validation_errors)
@@ -42,9 +43,9 @@ def stage_of(name: str) -> Usd.Stage:
     return Usd.Stage.Open(fx(f"{name}.usda"))
 
 
-def expected_times(start: float, end: float, step: float) -> list:
-    """t_k = start + k·Δ, by multiplication (SPEC §5)."""
-    return [start + k * step for k in range(int(np.floor((end - start) / step + 1e-9)) + 1)]
+def expected_times(start: float, end: float, step) -> list:
+    """t_k = start + k·Δ exactly, rounded once, plus the end when the grid misses it (issue 9 §7)."""
+    return exact_grid(start, end, step).tolist()
 
 
 # --------------------------------------------------------------------------
