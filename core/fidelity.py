@@ -11,7 +11,8 @@ Probe times
 -----------
 Each key interval ``[k_i, k_i+1]`` is probed at the fractions
 :data:`PROBE_FRACTIONS`: the quarter points and midpoint, plus the two
-golden-section points.  The latter matter: a 1440° spin between two keys is
+golden-section points (on a track of more than
+:data:`MAX_PROBED_INTERVALS` intervals, that many, evenly spread).  The latter matter: a 1440° spin between two keys is
 at a whole number of turns at every quarter point, and would pass unseen.
 
 Tracks without an origin (JSON, whose source defines no interpolation
@@ -36,12 +37,14 @@ from .errors import KeybakeError, warn
 from .quaternion import quat_angle, quat_multiply
 
 __all__ = ["FIDELITY_KEY", "FIDELITY_TOL", "PROBE_FRACTIONS", "probe_times", "transform_deviation",
-           "measure_fidelity", "check_fidelity", "parse_fidelity_tol"]
+           "measure_fidelity", "check_fidelity", "parse_fidelity_tol", "MAX_PROBED_INTERVALS"]
 
 #: Key of the fidelity figures in a baked Animation's ``metadata``.
 FIDELITY_KEY = "keybake:fidelity"
 #: Default tolerance: (degrees, scene units).
 FIDELITY_TOL = (0.01, 1e-4)
+#: At most this many key intervals of a track are probed (evenly spread).
+MAX_PROBED_INTERVALS = 2000
 #: Where each key interval is probed (fractions of the interval).
 PROBE_FRACTIONS = np.array([0.25, (3.0 - 5.0 ** 0.5) / 2.0, 0.5, (5.0 ** 0.5 - 1.0) / 2.0, 0.75])
 
@@ -61,12 +64,21 @@ def parse_fidelity_tol(value) -> tuple[float, float]:
     return deg, units
 
 
-def probe_times(key_times, start=None, end=None) -> np.ndarray:
-    """Probe times (p,) inside each interval of ``key_times`` (n,), kept inside [start, end]."""
+def probe_times(key_times, start=None, end=None, max_intervals: int | None = None) -> np.ndarray:
+    """Probe times (p,) inside each interval of ``key_times`` (n,), kept inside [start, end].
+
+    ``max_intervals`` bounds the cost on long tracks (each probe is one call
+    into the source, e.g. OpenUSD): beyond it, that many intervals evenly
+    spread over the track are probed.
+    """
     k = np.asarray(key_times, dtype=np.float64).reshape(-1)
     if k.size < 2:
         return np.zeros(0)
-    t = (k[:-1, None] + PROBE_FRACTIONS[None, :] * np.diff(k)[:, None]).reshape(-1)
+    lo, width = k[:-1], np.diff(k)
+    if max_intervals is not None and lo.size > max_intervals:
+        pick = np.unique(np.linspace(0, lo.size - 1, max_intervals).round().astype(np.intp))
+        lo, width = lo[pick], width[pick]
+    t = (lo[:, None] + PROBE_FRACTIONS[None, :] * width[:, None]).reshape(-1)
     keep = np.ones(t.shape, bool)
     if start is not None:
         keep &= t >= start
@@ -164,7 +176,7 @@ def measure_fidelity(tracks, method, *, start=None, end=None, extrapolate: str =
             continue
         groups.setdefault(track.times.tobytes(), []).append(track)
     for members in groups.values():
-        probes = probe_times(members[0].times, start, end)
+        probes = probe_times(members[0].times, start, end, MAX_PROBED_INTERVALS)
         if method == "source" or probes.size == 0:
             zeros = np.zeros(probes.size if method == "source" else 0)
             out.extend(_entry(t, probes if method == "source" else zeros, zeros, zeros, zeros, tol) for t in members)
