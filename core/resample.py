@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import KeybakeError
+from .fidelity import FIDELITY_KEY, FIDELITY_TOL, check_fidelity, parse_fidelity_tol
 from .methods import Method, build_keys, build_query, get_method
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
@@ -14,6 +15,7 @@ __all__ = ["resample", "evaluate", "RESAMPLE_DEFAULTS", "CHUNK_SAMPLES"]
 RESAMPLE_DEFAULTS = dict(
     fps=None, step=None, times=None, start=None, end=None, method="slerp",
     keep_keys=False, extrapolate="hold", max_samples=MAX_SAMPLES,
+    fidelity_tol=FIDELITY_TOL, allow_empty=False,
 )
 
 #: Samples evaluated per block, bounding the temporaries of the maths.
@@ -28,11 +30,12 @@ def _all_finite(a) -> bool:
         return bool(np.isfinite(np.add.reduce(a.reshape(-1))))
 
 
-def _step(animation: Animation, fps, step) -> float | None:
+def _step(animation: Animation, fps, step):
+    """``(step, rate)``: the caller's step, or ``rate = (timeCodesPerSecond, fps)`` whose exact ratio is the step."""
     if fps is not None and step is not None:
         raise KeybakeError("expected at most one of --fps and --step, got both", param="step")
     if step is not None:
-        return float(step)  # checked (positive, finite) by sample_times
+        return float(step), None  # checked (positive, finite) by sample_times
     fps_given = fps is not None
     fps = animation.frames_per_second if fps is None else float(fps)
     if not (np.isfinite(fps) and fps > 0):
@@ -41,7 +44,7 @@ def _step(animation: Animation, fps, step) -> float | None:
     if not (np.isfinite(step) and step > 0):  # e.g. --fps 1e-320: the step overflows
         raise KeybakeError(f"expected a frame rate giving a finite step (timeCodesPerSecond / fps), "
                            f"got {fps:g}, a step of {step:g}", **_source(animation, "framesPerSecond", fps_given and "fps"))
-    return step
+    return None, (animation.time_codes_per_second, fps)
 
 
 def _source(animation: Animation, field: str, param) -> dict:
@@ -154,7 +157,7 @@ def _check_finite(tracks, times, method: Method, *arrays) -> None:
 
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,
              method="slerp", keep_keys: bool = False, extrapolate: str = "hold",
-             max_samples: int = MAX_SAMPLES) -> Animation:
+             max_samples: int = MAX_SAMPLES, fidelity_tol=FIDELITY_TOL, allow_empty: bool = False) -> Animation:
     """Bake ``animation`` at new sample times.
 
     Parameters
@@ -176,20 +179,37 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
     extrapolate : {"hold", "loop", "pingpong"}
     max_samples : int
         Refuse when samples × tracks exceeds this, before allocating.
+    fidelity_tol : (float, float) or None
+        ``(degrees, scene units)``: after baking, each track with a source
+        evaluation of its own (``Track.origin``, e.g. USD) is compared with
+        it at probe times inside every key interval
+        (:mod:`keybake.fidelity`); a track departing by more gets one
+        warning.  None skips the check.
+    allow_empty : bool
+        Bake an animation without tracks (else refused: a bake of nothing
+        is almost always a wrong file or selection).
 
     Returns
     -------
     Animation
-        Every track sampled at the same times; start/end = the sample range;
-        timing and metadata of the source kept.
+        Every track sampled at the same times; start/end = the sample range
+        (the range's end is always a sample, even off the grid); the bake
+        rate ``fps``, when given, as ``frames_per_second``; timing and
+        metadata of the source kept, plus the fidelity figures under
+        ``metadata[keybake.fidelity.FIDELITY_KEY]``.
     """
     if times is not None and (fps is not None or step is not None):
         raise KeybakeError("expected only one of --times, --fps and --step, got more", param="times")
     meth = get_method(method)
+    tol = parse_fidelity_tol(fidelity_tol) if fidelity_tol is not None else None
+    if not animation.tracks and not allow_empty:
+        raise KeybakeError("expected at least one animated track to bake, got none (no animated transform in "
+                           "the input, or the selection matched none)", file=animation.source_path,
+                           param="allow_empty")
     start, end = _range(animation, start, end)
-    delta = None if times is not None else _step(animation, fps, step)
+    delta, rate = (None, None) if times is not None else _step(animation, fps, step)
     key_times = np.concatenate([t.times for t in animation.tracks]) if keep_keys and animation.tracks else None
-    samples = sample_times(start=start, end=end, step=delta, times=times, key_times=key_times,
+    samples = sample_times(start=start, end=end, step=delta, rate=rate, times=times, key_times=key_times,
                            tracks=len(animation.tracks), max_samples=max_samples)
     if samples.size == 0:
         raise KeybakeError(f"expected at least one sample time inside [{start:g}, {end:g}], got none", param="times")
@@ -208,7 +228,13 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
          track.with_keys(samples, t[j], r[j], s[j], euler=_euler(e, j, track)))
         for j, track in enumerate(tracks)
     )
-    return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]))
+    metadata = dict(animation.metadata)
+    if tol is not None:
+        metadata[FIDELITY_KEY] = check_fidelity(tracks, meth.name, start=start, end=end, extrapolate=extrapolate,
+                                                tol=tol, evaluate=evaluate)
+    timing = {} if fps is None else {"frames_per_second": float(fps)}
+    return animation.replace(tracks=baked, start_time_code=float(samples[0]), end_time_code=float(samples[-1]),
+                             metadata=metadata, **timing)
 
 
 def _euler(e, j, track):

@@ -173,7 +173,7 @@ OPTION_CASES = {
                          ["keybake: error: --end: expected an end >= the start (10), got 5"]),
     "end-infinite": (_ok, ["--end", "inf"], ["keybake: error: --end: expected a finite number, got inf"]),
     "unknown-method": (_ok, ["--method", "bezier"],
-                       ["keybake: error: --method: expected one of slerp, nlerp, screw, dlb, euler, step, got 'bezier'"]),
+                       ["keybake: error: --method: expected one of slerp, nlerp, screw, dlb, euler, step, source, got 'bezier'"]),
     "unknown-extrapolate": (_ok, ["--extrapolate", "mirror"],
                             ["keybake: error: --extrapolate: expected one of hold, loop, pingpong, got 'mirror'"]),
     "times-not-increasing": (_ok, ["--times", "1,3,2"],

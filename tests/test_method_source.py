@@ -117,8 +117,8 @@ def test_mixed_tracks_each_follow_their_own_source():
     json_like = dataclasses.replace(spin, name="/Json", origin=None)
     anim = keybake.load(fid("spin3.usda")).replace(tracks=[spin, json_like])
     baked, _ = quiet_resample(anim, method="source", times=[1.0, 24.875, 48.75])
-    usd_angle = Usd.Stage.Open(fid("spin3.usda")).GetPrimAtPath("/Top").GetAttribute(
-        "xformOp:rotateZ:spin").Get(24.875)
+    stage = Usd.Stage.Open(fid("spin3.usda"))
+    usd_angle = stage.GetPrimAtPath("/Top").GetAttribute("xformOp:rotateZ:spin").Get(24.875)
     want = Rotation.from_euler("z", usd_angle, degrees=True).as_quat()[[3, 0, 1, 2]]
     assert abs(abs(np.dot(baked.tracks[0].rotation[1], want)) - 1) < 1e-9
     assert np.allclose(np.abs(baked.tracks[1].rotation[:, 0]), 1.0)  # slerp of two identity keys

@@ -183,13 +183,13 @@ def test_golden_case_matches_oracle(tmp_path, case, source):
 # method-specific claims
 # --------------------------------------------------------------------------
 
-def test_trs_slerp_equals_usd_at_60fps_and_times_are_multiplied(tmp_path):
+def test_trs_slerp_equals_usd_at_60fps_and_times_are_correctly_rounded(tmp_path):
     """USD slerps orient (shortest arc, despite the sign-flipped key) and lerps translate/scale."""
     stage = stage_of("trs")
     doc = bake_json(fx("trs.usda"), str(tmp_path / "b.json"), ["--fps", "60", "--method", "slerp"])
     (track,) = doc["tracks"]
     assert track["times"] == expected_times(0.0, 48.0, 24 / 60) and len(track["times"]) == 121
-    assert track["times"][3] == 3 * 0.4 == 1.2000000000000002  # multiplied, not accumulated
+    assert track["times"][3] == 1.2 != 3 * 0.4  # the exact 3·24/60, rounded once (issue 9 §7), not multiplied
     assert_transforms_close(trs_matrices(track), usd_local(stage, "/World/Box", track["times"]), label="trs")
 
 

@@ -14,6 +14,7 @@ from ..errors import KeybakeError
 from .base import Keys, Method, Query, build_keys, build_query
 from .linear import Euler, Nlerp, Slerp, Step
 from .screw import Dlb, Screw
+from .source import Source
 
 __all__ = ["METHODS", "Method", "Keys", "Query", "register_method", "get_method", "build_keys", "build_query"]
 
@@ -45,5 +46,5 @@ def get_method(name) -> Method:
         raise KeybakeError(f"expected one of {', '.join(METHODS)}, got {name!r}", param="method") from None
 
 
-for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step()):
+for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step(), Source()):
     register_method(_method)

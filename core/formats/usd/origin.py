@@ -17,6 +17,7 @@ row-vector, so it is transposed); times are stage time codes.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 
 import numpy as np
@@ -34,23 +35,32 @@ PROJECTIVE_TOL = 1e-9
 _STAGES: dict = {}
 
 
+@contextlib.contextmanager
+def _silenced():
+    """Swallow OpenUSD's diagnostics (printed to stderr otherwise)."""
+    from pxr import UsdUtils
+
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        yield
+    finally:
+        delegate.TakeUncoalescedDiagnostics()
+        del delegate
+
+
 def cached_stage(path: str):
     """The stage at ``path``, opened (fully loaded) once per process.
 
     Diagnostics of this second opening are swallowed: the reader already
     reported them once, with the path as the user typed it.
     """
-    from pxr import Usd, UsdUtils
+    from pxr import Usd
 
     key = os.path.abspath(path)
     stage = _STAGES.get(key)
     if stage is None:
-        delegate = UsdUtils.CoalescingDiagnosticDelegate()
-        try:
+        with _silenced():
             stage = Usd.Stage.Open(key, Usd.Stage.LoadAll)
-        finally:
-            delegate.TakeUncoalescedDiagnostics()
-            del delegate
         if stage is None:
             raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=path)
         _STAGES[key] = stage
@@ -186,11 +196,12 @@ class UsdXformOrigin:
         xf = UsdGeom.Xformable(cached_stage(self.path).GetPrimAtPath(self.prim))
         if not xf:
             raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
-        try:
-            rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
-        except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
-            raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
-                               file=self.file, track=self.prim) from None
+        with _silenced():  # the reader reported the prim's diagnostics once already
+            try:
+                rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
+            except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
+                raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
+                                   file=self.file, track=self.prim) from None
         return np.array(rows, dtype=np.float64).reshape(-1, 4, 4)
 
     def evaluate(self, times):
@@ -240,15 +251,16 @@ class UsdJointOrigin:
         if not query:
             raise KeybakeError("expected a SkelAnimation, got none at this path", file=self.file, track=self.prim)
         tr, rot, sc = [], [], []
-        for t in times.tolist():
-            result = query.ComputeJointLocalTransformComponents(Usd.TimeCode(t))
-            if not result or len(result) != 3:
-                raise KeybakeError("OpenUSD could not compute the joint transforms", file=self.file,
-                                   track=self.prim, time=t)
-            a, b, c = result
-            tr.append(np.asarray(a, dtype=np.float64))
-            rot.append(np.asarray(b, dtype=np.float64)[:, [3, 0, 1, 2]])  # Vt.QuatfArray view is x, y, z, w
-            sc.append(np.asarray(c, dtype=np.float64))
+        with _silenced():
+            for t in times.tolist():
+                result = query.ComputeJointLocalTransformComponents(Usd.TimeCode(t))
+                if not result or len(result) != 3:
+                    raise KeybakeError("OpenUSD could not compute the joint transforms", file=self.file,
+                                       track=self.prim, time=t)
+                a, b, c = result
+                tr.append(np.asarray(a, dtype=np.float64))
+                rot.append(np.asarray(b, dtype=np.float64)[:, [3, 0, 1, 2]])  # Vt.QuatfArray view is x, y, z, w
+                sc.append(np.asarray(c, dtype=np.float64))
         value = (np.stack(tr), np.stack(rot), np.stack(sc))
         UsdJointOrigin._last = {"key": key, "value": value}
         return value
