@@ -7,8 +7,11 @@ Usage::
 
 For each case it prints the exit code, the number of warnings, and the worst
 rotation (degrees) and translation (scene units) difference between
-``GetLocalTransformation`` of the baked prim and of the source prim over the
-stage range (both evaluated by OpenUSD, so the figure is what a renderer sees).
+``GetLocalTransformation`` of the baked prim and of the source prim at 4x the
+stage rate inside the bake's range (both evaluated by OpenUSD, so the figure
+is what a renderer sees; a bake at the stage rate also shows OpenUSD's own
+interpolation between the baked samples).  The ``source`` cases bake at 4x
+the stage rate (``--fps 96``), as issue 9's "Done means" asks.
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ import tempfile
 
 import numpy as np
 from pxr import Usd, UsdGeom
+from scipy.spatial.transform import Rotation
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FID = os.path.join(os.path.dirname(HERE), "fixtures", "usd", "fidelity")
@@ -27,17 +31,17 @@ FID = os.path.join(os.path.dirname(HERE), "fixtures", "usd", "fidelity")
 #: (issue case, label, fixture, prim, extra flags)
 CASES = [
     ("1", "spline rotateY + translate, default", "spline.usda", "/World/Arm", []),
-    ("1", "spline, --method source", "spline.usda", "/World/Arm", ["--method", "source"]),
+    ("1", "spline, --method source at 4x", "spline.usda", "/World/Arm", ["--method", "source", "--fps", "96"]),
     ("2", "Step3 spin, default", "spin3.usda", "/Top", []),
-    ("2", "Step3 spin, --method source", "spin3.usda", "/Top", ["--method", "source"]),
+    ("2", "Step3 spin, --method source at 4x", "spin3.usda", "/Top", ["--method", "source", "--fps", "96"]),
     ("2", "Step5 four ops, default", "spin5.usda", "/Top", []),
     ("2", "Step5 four ops, --method euler", "spin5.usda", "/Top", ["--method", "euler"]),
-    ("2", "Step5 four ops, --method source", "spin5.usda", "/Top", ["--method", "source"]),
+    ("2", "Step5 four ops, --method source at 4x", "spin5.usda", "/Top", ["--method", "source", "--fps", "96"]),
     ("4", "mirror, --method euler", "mirror.usda", "/World/Mirror", ["--method", "euler"]),
     ("4", "mirror, --method euler (keys 2..3, same mirror)", "mirror.usda", "/World/Mirror",
      ["--method", "euler", "--start", "2", "--end", "3", "--step", "0.25"]),
     ("5", "value block, default", "block.usda", "/muda", []),
-    ("5", "value block, --method source", "block.usda", "/muda", ["--method", "source"]),
+    ("5", "value block, --method source at 4x", "block.usda", "/muda", ["--method", "source", "--fps", "96"]),
     ("6", "no animated prim", "static.usda", None, []),
     ("6", "--select matching nothing", "spin3.usda", None, ["--select", "/Nothing*"]),
     ("7", "end missed by the grid (--step 5), pose at the end", "trs_double.usda", "/World/Box", ["--step", "5"]),
@@ -65,10 +69,8 @@ def deviation(src_path, out_path, prim, times):
         mb = np.array(xb.GetLocalTransformation(Usd.TimeCode(t))).T
         ts, rs = _trs(ms)
         tb, rb = _trs(mb)
-        c = np.clip((np.trace(rs.T @ rb) - 1) / 2, -1, 1)
-        # a mirror is not a rotation: compare the full linear parts when the determinants differ
-        rot = max(rot, np.degrees(np.arccos(c)))
-        pos = max(pos, float(np.linalg.norm(ts - tb)), float(np.abs(ms[:3, :3] - mb[:3, :3]).max()) * 0)
+        rot = max(rot, float(np.degrees(Rotation.from_matrix(rs.T @ rb).magnitude())))  # precise near 0
+        pos = max(pos, float(np.linalg.norm(ts - tb)))
     return rot, pos
 
 
@@ -89,6 +91,8 @@ def run(exe, case, tmp):
         if issue == "7":
             times = np.array([end])  # the final pose
         baked = Usd.Stage.Open(out)
+        if issue != "7":  # case 7 asks for the source's end pose, wherever the bake stops
+            times = times[(times >= baked.GetStartTimeCode()) & (times <= baked.GetEndTimeCode())]
         row["bakeEnd"] = baked.GetEndTimeCode()
         row["sourceEnd"] = end
         row["rotDeg"], row["pos"] = deviation(src, out, prim, times)
