@@ -219,16 +219,18 @@ def track_euler(track: Track) -> tuple[np.ndarray, str]:
     degrees : ndarray, shape (n, 3)
         Listed x, y, z whatever the order.  Authored angles are returned as
         they are (multi-turn spins kept); derived ones are
-        :func:`~keybake.euler_from_quat` in XYZ order, unwrapped along the
-        keys so consecutive keys never jump by a full turn.
+        :func:`~keybake.euler.euler_from_quat_filtered` in XYZ order: key by
+        key the equivalent triple nearest the previous one (the
+        (a+180, 180-b, c+180) twin and ±360° per axis), so consecutive keys
+        never jump between equivalent solutions (issue 9 §5).
     order : str
         The track's ``euler_order`` if it has authored angles, else ``"XYZ"``.
     """
     if track.euler is not None:
         return track.euler, track.euler_order
-    from .euler import euler_from_quat  # euler.py imports this module
+    from .euler import euler_from_quat_filtered  # euler.py imports this module
 
-    return np.unwrap(euler_from_quat(track.rotation, "XYZ"), period=360.0, axis=0), "XYZ"
+    return euler_from_quat_filtered(track.rotation, "XYZ"), "XYZ"
 
 
 @dataclass(frozen=True, eq=False)
