@@ -36,7 +36,8 @@ USD_QUATF_MATRIX_DEG = 3e-4
 #: inputs whose animated ops are double get a much tighter bound.
 CASE_TOL = {"trs": (ROT_TOL_DEG, POS_TOL), "euler": (ROT_TOL_DEG, POS_TOL), "pivot": (ROT_TOL_DEG, POS_TOL),
             "matrix": (1e-9, 1e-9), "nested": (ROT_TOL_DEG, POS_TOL), "offset": (ROT_TOL_DEG, POS_TOL),
-            "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL)}
+            "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL),
+            "spline_source": (1e-9, 1e-9), "spin5_source": (1e-9, 1e-9)}
 
 
 def stage_of(name: str) -> Usd.Stage:
@@ -106,7 +107,8 @@ def skel_oracle(stage, anim_path):
 
 
 ORACLES = {"trs": oracle_usd_eval, "euler": oracle_usd_eval, "pivot": oracle_usd_eval, "matrix": oracle_screw,
-           "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval}
+           "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval,
+           "spline_source": oracle_usd_eval, "spin5_source": oracle_usd_eval}
 
 
 def assert_xform_case(case, stage_in, doc):
@@ -463,7 +465,8 @@ def test_diff_across_formats(tmp_path):
 
 def test_golden_dir_has_a_golden_per_fixture():
     fixtures = {os.path.splitext(os.path.basename(p))[0] for p in glob.glob(fx("*.usda"))} - {"offset_sub"}
-    assert set(CASES) == fixtures
+    # plus the --method source cases on fixtures of fixtures/usd/fidelity/ (issue 9)
+    assert set(CASES) == fixtures | {"spline_source", "spin5_source"}
     for case, spec in CASES.items():
         assert os.path.exists(fx(spec["input"])) and spec["description"]
         assert os.path.exists(os.path.join(GOLDEN, f"{case}.usda"))
