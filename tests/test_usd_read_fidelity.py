@@ -211,3 +211,27 @@ def test_composition_warning_printed_once_per_bake(tmp_path):
     for _ in range(2):
         _, caught = load_recording(str(tmp_path / "ref.usda"))
         assert len([w for w in caught if "nothere.usda" in w.what]) == 1
+
+
+def test_usdc_truncated_during_the_read_is_a_keybake_error(tmp_path, monkeypatch):
+    """The stage is opened, then the file shrinks before its values are read (pread: an error, no SIGBUS)."""
+    import keybake.formats.usd.read as reader
+
+    src = tmp_path / "big.usdc"
+    stage = Usd.Stage.CreateNew(str(src))
+    op = UsdGeom.Xform.Define(stage, "/A").AddTranslateOp()
+    for i in range(20000):
+        op.Set((float(i), 0.0, 0.0), float(i))
+    stage.Save()
+    del stage
+    opened = reader.open_stage
+
+    def open_then_truncate(path, file):
+        stage = opened(path, file)
+        os.truncate(path, 1000)
+        return stage
+
+    monkeypatch.setattr(reader, "open_stage", open_then_truncate)
+    with pytest.raises(KeybakeError) as e:
+        keybake.load(str(src))
+    assert e.value.file == str(src) and "truncated" in e.value.what
