@@ -138,7 +138,8 @@ def _entry(track, probes, rot, pos, scale, tol) -> dict:
     worst = int(np.argmax(over))
     exceeds = bool(rot.max() > tol[0] or pos.max() > tol[1] or scale.max() > tol[1])
     return {"track": track.label, "probes": int(probes.size), "maxRotDeg": float(rot.max()),
-            "maxPos": float(pos.max()), "maxScale": float(scale.max()), "time": float(probes[worst]),
+            # the worst probe's time, to 4 decimals: a location for messages, not a figure
+            "maxPos": float(pos.max()), "maxScale": float(scale.max()), "time": round(float(probes[worst]), 4),
             "exceeds": exceeds}
 
 

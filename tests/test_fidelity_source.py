@@ -132,7 +132,7 @@ def test_spin_between_two_equal_keys_is_reported_with_usd_angle():
     (entry,) = report["tracks"]
     stage = Usd.Stage.Open(fid("spin3.usda"))
     angle = stage.GetPrimAtPath("/Top").GetAttribute("xformOp:rotateZ:spin").Get(entry["time"]) % 360.0
-    assert entry["maxRotDeg"] == pytest.approx(min(angle, 360.0 - angle), abs=1e-4)
+    assert entry["maxRotDeg"] == pytest.approx(min(angle, 360.0 - angle), abs=1e-2)  # time rounded to 1e-4
     assert entry["maxRotDeg"] > 150 and entry["exceeds"]
     (w,) = caught
     assert (w.track, w.time, w.param) == ("/Top", entry["time"], "method")
