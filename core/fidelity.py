@@ -190,6 +190,11 @@ def measure_fidelity(tracks, method, *, start=None, end=None, extrapolate: str =
     return out
 
 
+def _fig(x: float) -> str:
+    """A deviation for a message: 4 significant digits, rounding noise (< 1e-12) shown as 0."""
+    return f"{x:.4g}" if x >= 1e-12 else "0"
+
+
 def _file_of(track):
     return getattr(track.origin, "file", None)
 
@@ -206,7 +211,7 @@ def check_fidelity(tracks, method, *, start=None, end=None, extrapolate: str = "
     by_label = {t.label: t for t in tracks}
     for e in entries:
         if e["exceeds"]:
-            warn(f"{method} departs from the source's own interpolation by {e['maxRotDeg']:.4g} deg / "
-                 f"{max(e['maxPos'], e['maxScale']):.4g} units (use method source to follow it)",
+            warn(f"{method} departs from the source's own interpolation by {_fig(e['maxRotDeg'])} deg / "
+                 f"{_fig(max(e['maxPos'], e['maxScale']))} units (use method source to follow it)",
                  file=_file_of(by_label[e["track"]]), track=e["track"], time=e["time"], param="method")
     return {"method": method, "tolerance": {"deg": tol[0], "units": tol[1]}, "tracks": entries}

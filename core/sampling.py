@@ -51,6 +51,8 @@ def _rational_grid(start: float, step: Fraction, count: int):
     """
     s = _decimal(start)
     num0, num_step, den = s.numerator * step.denominator, step.numerator * s.denominator, s.denominator * step.denominator
+    if count <= 1:
+        num_step = 0
     last = abs(num0) + abs(num_step) * max(count - 1, 0)
     if den >= _EXACT or last >= _EXACT:
         return None

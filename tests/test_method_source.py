@@ -6,7 +6,6 @@ and of the baked layer) or scipy's; keybake produces the values under test.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import warnings
 

@@ -1,48 +1,83 @@
-"""Readers and writers behind one interface, chosen by extension or name.
+"""The format registry, and :func:`load` / :func:`save` for every format in it.
 
 A :class:`Format` reads a path (or bytes, for stdin) into an
-:class:`~keybake.model.Animation` and writes one to a path.  Every write goes
-through :func:`atomic_output`: a temporary file in the destination folder,
-flushed and fsynced, then renamed over the destination, so a failed run leaves
-an existing output untouched and no partial file.
+:class:`~keybake.model.Animation` and writes one to a path; it declares its
+extensions and its reader/writer options as data (:mod:`keybake.formats.base`).
+This module holds what is the same for every format: choosing one by
+extension or name, checking options against the declaration
+(:func:`resolve_options`), applying ``select`` (:func:`select_tracks`), where a
+batch writes (:func:`batch_target`), and writing atomically
+(:func:`~keybake.formats.atomic.atomic_output`: a failed run leaves an
+existing output untouched and no partial file).
+
+Adding a format is one module declaring a :class:`Format` plus one
+:func:`register` line at the end of this file.
 """
 from __future__ import annotations
 
-import contextlib
 import fnmatch
-import errno
-import io
 import os
-import shutil
-import stat
 import sys
 import tempfile
 
 from ..errors import KeybakeError, warn
 from ..model import Animation
+from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
 
-__all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination", "FORMATS"]
+__all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
+           "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output"]
 
 
+#: The registry: format name -> :class:`Format`, in registration order (live:
+#: the command line reads it at parse time).
 FORMATS: dict[str, Format] = {}
+
+#: The format of ``-`` (stdin/stdout) when none is named.
+STDIO_FORMAT = "json"
+
+
+#: Keywords of :func:`load` / :func:`save` themselves, which no format option may take.
+RESERVED_OPTIONS = frozenset({"select", "format", "label", "final_path"})
 
 
 def register(fmt: Format) -> Format:
+    """Add ``fmt`` to :data:`FORMATS` (replacing one of the same name); return it.
+
+    Raises
+    ------
+    ValueError
+        If one of its option names is reserved, or is a reader option of one
+        format and a writer option of another (the command line has one flag
+        per name, so a name means one thing).
+    """
+    others = [f for f in FORMATS.values() if f.name != fmt.name]
+    for role, other_role in (("input", "output"), ("output", "input")):
+        for option in fmt.options(role):
+            if option.name in RESERVED_OPTIONS:
+                raise ValueError(f"format {fmt.name!r}: option name {option.name!r} is reserved")
+            clash = [f.name for f in others + [fmt] if any(o.name == option.name for o in f.options(other_role))]
+            if clash:
+                raise ValueError(f"format {fmt.name!r}: {role} option {option.name!r} is an {other_role} option "
+                                 f"of {', '.join(clash)}; expected distinct names")
     FORMATS[fmt.name] = fmt
     return fmt
 
 
 def format_for(path: str | None, format: str | None = None, *, role: str = "input") -> Format:
-    """The :class:`Format` for ``path`` (by extension) or the named ``format``."""
+    """The :class:`Format` for ``path`` (by extension) or the named ``format``.
+
+    ``path`` None or ``"-"`` means stdin/stdout: :data:`STDIO_FORMAT` unless
+    ``format`` names another.
+    """
     if format:
         key = format.lower().lstrip(".")
         for fmt in FORMATS.values():
             if key == fmt.name or "." + key in fmt.extensions:
                 return fmt
-        raise KeybakeError(f"unknown {role} format {format!r}; expected one of {sorted(FORMATS)}")
+        raise KeybakeError(f"expected one of {', '.join(FORMATS)}, got {format!r}", param=f"{role}_format")
     if path in (None, "-"):
-        return FORMATS["json"]
+        return FORMATS[STDIO_FORMAT]
     ext = os.path.splitext(str(path))[1].lower()
     for fmt in FORMATS.values():
         if ext in fmt.extensions:
@@ -52,6 +87,75 @@ def format_for(path: str | None, format: str | None = None, *, role: str = "inpu
         f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or --{role}-format)",
         file=str(path),
     )
+
+
+def batch_target(path: str, out_dir: str, *, input_format: str | None = None,
+                 output_format: str | None = None) -> str:
+    """Where a batch writes the bake of ``path`` inside ``out_dir``.
+
+    The rule: the output has the input's base name.  Its format is
+    ``output_format`` if given, else the input's own format.  Its extension
+    is the input's extension if that format writes it (``shot.usdc`` stays
+    ``.usdc``), else the format's first ``write_extensions`` entry (a
+    ``.json`` input baked to USD becomes ``.usda``; a read-only ``.usdz``
+    becomes what USD writes first).  Standard input (``-``) is named
+    ``stdin`` with the extension of its format.
+    """
+    if str(path) == "-":
+        base, ext = "stdin", format_for(None, input_format).stdio_extension
+    else:
+        base, ext = os.path.splitext(os.path.basename(str(path)))
+    source = format_for(None if str(path) == "-" else path, input_format)
+    target = format_for(None, output_format, role="output") if output_format else source
+    if not target.writes(ext):
+        ext = target.write_extensions[0]
+    return os.path.join(out_dir, base + ext)
+
+
+def resolve_options(fmt: Format, options: dict, role: str, label: str) -> dict:
+    """``options`` checked against what ``fmt`` declares, with its defaults filled in.
+
+    Parameters
+    ----------
+    fmt : Format
+    options : dict
+        Reader (``role="input"``) or writer (``role="output"``) options as given.
+    label : str
+        The file, for the message ("baked.json", "-").
+
+    Raises
+    ------
+    KeybakeError
+        With ``param`` set to the option: one ``fmt`` does not declare
+        (``only for USD output, got JSON output baked.json``), or a value
+        outside the option's ``choices``.
+    """
+    declared = {o.name: o for o in fmt.options(role)}
+    for name, value in options.items():
+        option = declared.get(name)
+        if option is None:
+            owners = [f.title for f in FORMATS.values() if any(o.name == name for o in f.options(role))]
+            if owners:
+                raise KeybakeError(f"only for {' or '.join(owners)} {role}, got {fmt.title} {role} {label}", param=name)
+            raise KeybakeError(f"expected one of {', '.join(declared) or 'no options'} for {fmt.title} {role}, "
+                               f"got {name!r}", param=name)
+        if option.choices is not None and value not in option.choices:
+            raise KeybakeError(f"expected one of {', '.join(map(str, option.choices))}, got {value!r}", param=name)
+    defaults = {o.name: o.default for o in declared.values() if o.default is not None}
+    return {**defaults, **options}
+
+
+def check_output(path: str, format: str | None = None, **options) -> None:
+    """Refuse early what :func:`save` would refuse after a long bake.
+
+    An output folder that cannot be written (:func:`check_destination`), an
+    extension no format writes, an option the output format does not take
+    or a value outside its choices: the same :class:`KeybakeError` as
+    :func:`save` raises, before any work is done.
+    """
+    check_destination(path)
+    fmt = format_for(None if str(path) == "-" else path, format, role="output")
+    resolve_options(fmt, options, "output", str(path))
 
 
 def _label(path_or_file) -> str:
@@ -68,7 +172,22 @@ def _stdio(name: str):
     return getattr(stream, "buffer", stream)
 
 
-def load(path_or_file, format: str | None = None, **options) -> Animation:
+def select_tracks(animation: Animation, select, *, file: str | None = None) -> Animation:
+    """Keep the tracks whose name (prim path) matches any fnmatch glob of ``select``.
+
+    The one place a selection is applied and judged, for every format.  A
+    selection that matches nothing is a warning naming the globs and the file.
+    """
+    if not select:
+        return animation
+    keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
+    if not keep:
+        # issue 9 makes this an error unless allow_empty: replace this line with a raise
+        warn(f"{' '.join(select)} matched no track", file=file, param="select")
+    return animation.replace(tracks=keep)
+
+
+def load(path_or_file, format: str | None = None, *, select=None, **options) -> Animation:
     """Read an animation.
 
     Parameters
@@ -76,26 +195,27 @@ def load(path_or_file, format: str | None = None, **options) -> Animation:
     path_or_file : str, os.PathLike or binary file object
         ``"-"`` reads standard input.
     format : str, optional
-        ``"json"`` or ``"usd"``; default: by extension (stdin: JSON).
+        A registered format's name (``"json"``, ``"usd"``); default: by
+        extension (stdin: :data:`STDIO_FORMAT`).
+    select : list of str, optional
+        fnmatch globs on track names (prim paths); only matching tracks are
+        kept, whatever the format (:func:`select_tracks`).
     **options
-        ``select``: a list of fnmatch globs on track names (prim paths);
-        only matching tracks are kept, whatever the format.
+        Reader options the format declares (``Format.reader_options``); one
+        it does not declare is a :class:`KeybakeError` naming it.
     """
-    animation = _read(path_or_file, format, **options)
-    select = options.get("select")
-    if select:
-        keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
-        if not keep and animation.tracks:
-            warn(f"--select {' '.join(select)} matched none of the {len(animation.tracks)} tracks", file=_label(path_or_file))
-        animation = animation.replace(tracks=keep)
-    return animation
+    label = _label(path_or_file)
+    fmt = format_for(None if label == "-" else label, format)  # a file object: by its name, if any
+    options = resolve_options(fmt, options, "input", label)
+    if select and fmt.reads_selection:
+        options["select"] = list(select)
+    return select_tracks(_read(path_or_file, fmt, **options), select, file=label)
 
 
-def _read(path_or_file, format, **options) -> Animation:
+def _read(path_or_file, fmt: Format, **options) -> Animation:
     label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         path = str(path_or_file)
-        fmt = format_for(path, format)
         if not os.path.exists(path):
             raise KeybakeError("no such file", file=path)
         if os.path.isdir(path):
@@ -107,7 +227,6 @@ def _read(path_or_file, format, **options) -> Animation:
     data = stream.read()
     if isinstance(data, str):
         data = data.encode()
-    fmt = format_for(None if label == "-" else label, format)
     if fmt.loads is not None:
         return fmt.loads(data, label, **options)
     with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
@@ -126,17 +245,23 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
     path_or_file : str, os.PathLike or binary file object
         ``"-"`` writes standard output.
     format : str, optional
-        ``"json"`` or ``"usd"``; default: by extension (stdout: JSON).
+        A registered format's name; default: by extension (stdout:
+        :data:`STDIO_FORMAT`).
     **options
-        Writer options (USD: ``usd_layout``, ``usd_ops``, ``precision``).
+        Writer options the format declares (``Format.writer_options``, e.g.
+        USD's ``usd_layout``, ``usd_ops``, ``precision``); one it does not
+        declare is a :class:`KeybakeError` naming it and the format.
     """
+    label = _label(path_or_file)
     if isinstance(path_or_file, (str, os.PathLike)) and str(path_or_file) != "-":
         final = str(path_or_file)
         fmt = format_for(final, format, role="output")
+        options = resolve_options(fmt, options, "output", label)
         with atomic_output(final) as tmp:
             fmt.write(animation, tmp, final_path=final, **options)
         return
     fmt = format_for(None, format, role="output")
+    options = resolve_options(fmt, options, "output", label)
     stream = _stdio("stdout") if str(path_or_file) == "-" else path_or_file
     if fmt.dumps is not None:
         data = fmt.dumps(animation, **options)
@@ -147,116 +272,17 @@ def save(animation: Animation, path_or_file, format: str | None = None, **option
             with open(path, "rb") as f:
                 data = f.read()
     try:
-        _write_all(stream, data)
+        write_all(stream, data)
         stream.flush()
     except BrokenPipeError:
         raise  # the reader went away (``| head``): the CLI exits quietly
     except OSError as e:
-        raise _oserror(e, _label(path_or_file)) from None
+        raise oserror(e, label) from None
 
 
-def _oserror(e: OSError, path: str, doing: str = "cannot write") -> KeybakeError:
-    reason = e.strerror or str(e)
-    if e.errno == errno.ENOSPC:
-        reason += " (disk full)"
-    return KeybakeError(f"{doing}: {reason}", file=path)
+# -- the built-in formats: one registration line each ------------------------------
 
+from . import json_format, usd  # noqa: E402
 
-def _write_all(stream, data: bytes) -> None:
-    """Write all of ``data``: a pipe may take a large write only in part."""
-    view = memoryview(data)
-    while view:
-        n = stream.write(view)
-        if n is None:  # an unbuffered/text-like stream that does not report
-            return
-        if n <= 0:
-            raise BrokenPipeError(errno.EPIPE, "the reader took no more data")
-        view = view[n:]
-
-
-def check_destination(path: str) -> None:
-    """Refuse early an output path that cannot be written (missing or read-only folder, a directory).
-
-    ``"-"`` and non-regular files (FIFOs, ``/dev/stdout``) pass: they are
-    written in place.
-    """
-    if str(path) == "-":
-        return
-    final = os.path.realpath(path)
-    if os.path.exists(final) and not os.path.isdir(final) and not os.path.isfile(final):
-        return
-    folder = os.path.dirname(final)
-    if not os.path.isdir(folder):
-        raise KeybakeError("output folder does not exist", file=str(path))
-    if not os.access(folder, os.W_OK):
-        raise KeybakeError("permission denied: the output folder is not writable", file=str(path))
-    if os.path.isdir(final):
-        raise KeybakeError("is a directory, expected a file path", file=str(path))
-
-
-@contextlib.contextmanager
-def atomic_output(final_path: str):
-    """Yield a temporary path beside ``final_path``; rename it over on success.
-
-    The temporary name keeps the extension (USD picks its file format by
-    extension).  On any exception, KeyboardInterrupt and SystemExit (SIGTERM)
-    included, the temporary file is removed and ``final_path`` is left as it
-    was.  An OSError (disk full, permission denied) becomes a
-    :class:`KeybakeError` naming ``final_path``.
-
-    A symlink destination is followed (the link is kept, its target
-    replaced).  A destination that exists but is not a regular file (a FIFO,
-    ``/dev/stdout``, a character device) cannot be replaced atomically: the
-    complete output is first written to a temporary file elsewhere, then
-    copied into it.
-    """
-    label = final_path
-    try:
-        mode = os.stat(final_path).st_mode  # follows symlinks (/dev/stdout -> /proc/self/fd/1)
-    except OSError:
-        mode = None
-    if mode is not None and not stat.S_ISDIR(mode) and not stat.S_ISREG(mode):
-        ext = os.path.splitext(final_path)[1]
-        with tempfile.TemporaryDirectory(prefix="keybake-") as tmpdir:
-            tmp = os.path.join(tmpdir, "output" + ext)
-            try:
-                yield tmp
-                with open(tmp, "rb") as src, open(final_path, "wb") as dst:
-                    shutil.copyfileobj(src, dst)
-            except BrokenPipeError:
-                raise
-            except OSError as e:
-                raise _oserror(e, label) from None
-        return
-    check_destination(label)
-    final_path = os.path.realpath(final_path)
-    folder = os.path.dirname(final_path)
-    base, ext = os.path.splitext(os.path.basename(final_path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=folder)
-        os.close(fd)
-    except OSError as e:
-        raise _oserror(e, label, "cannot create a file in the output folder") from None
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        if os.path.exists(final_path):
-            with contextlib.suppress(OSError):
-                os.chmod(tmp, os.stat(final_path).st_mode & 0o7777)
-        else:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, final_path)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
-            raise _oserror(exc, label) from None
-        raise
-
-
-# Built-in formats, one line each (json_format registers itself on import).
-from . import json_format, usd  # noqa: E402,F401
+register(json_format.FORMAT)
 register(usd.FORMAT)

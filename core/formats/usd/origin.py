@@ -211,7 +211,7 @@ class UsdXformOrigin:
                                      zero_scale_ok=True)
         if np.any(sheared):  # e.g. a non-uniform scale before a rotate op, or a lerped matrix
             first = int(np.flatnonzero(sheared)[0])
-            warn(f"shear dropped at {int(sheared.sum())} of {len(times)} samples (OpenUSD's local matrix there "
+            warn(f"shear dropped at {int(sheared.sum())} of {len(times)} evaluated times (OpenUSD's local matrix there "
                  f"is not T·R·S)", file=self.file, track=self.prim, time=float(times[first]))
         return t, r, s
 
