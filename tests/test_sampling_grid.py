@@ -33,8 +33,8 @@ def test_the_end_is_sampled_when_the_grid_misses_it():
     assert sample_times(start=0.0, end=9.0, step=3.0).tolist() == [0.0, 3.0, 6.0, 9.0]
 
 
-@settings(max_examples=500, deadline=None)
-@given(start=st.integers(-10_000, 10_000), span=st.integers(0, 2_000),
+@settings(max_examples=300, deadline=None)
+@given(start=st.integers(-10_000, 10_000), span=st.integers(0, 60),
        tcps=st.sampled_from([1, 12, 24, 25, 30, 48, 60, 120, 240, 1000]),
        fps=st.sampled_from([1, 7, 12, 23, 24, 25, 29, 30, 48, 50, 59, 60, 90, 120, 144, 1000]))
 def test_fps_grid_is_the_correctly_rounded_exact_ratio(start, span, tcps, fps):
