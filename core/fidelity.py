@@ -12,7 +12,8 @@ Probe times
 Each key interval ``[k_i, k_i+1]`` is probed at the fractions
 :data:`PROBE_FRACTIONS`: the quarter points and midpoint, plus the two
 golden-section points (on a track of more than
-:data:`MAX_PROBED_INTERVALS` intervals, that many, evenly spread).  The latter matter: a 1440° spin between two keys is
+:data:`MAX_PROBED_INTERVALS` intervals, that many: half evenly spread, half
+where the keys change most).  The latter matter: a 1440° spin between two keys is
 at a whole number of turns at every quarter point, and would pass unseen.
 
 Tracks without an origin (JSON, whose source defines no interpolation
@@ -43,8 +44,9 @@ __all__ = ["FIDELITY_KEY", "FIDELITY_TOL", "PROBE_FRACTIONS", "probe_times", "tr
 FIDELITY_KEY = "keybake:fidelity"
 #: Default tolerance: (degrees, scene units).
 FIDELITY_TOL = (0.01, 1e-4)
-#: At most this many key intervals of a track are probed (evenly spread).
-MAX_PROBED_INTERVALS = 2000
+#: At most this many key intervals of a track are probed (half evenly spread,
+#: half where the keys change most), bounding the calls into the source.
+MAX_PROBED_INTERVALS = 64
 #: Where each key interval is probed (fractions of the interval).
 PROBE_FRACTIONS = np.array([0.25, (3.0 - 5.0 ** 0.5) / 2.0, 0.5, (5.0 ** 0.5 - 1.0) / 2.0, 0.75])
 
@@ -64,19 +66,25 @@ def parse_fidelity_tol(value) -> tuple[float, float]:
     return deg, units
 
 
-def probe_times(key_times, start=None, end=None, max_intervals: int | None = None) -> np.ndarray:
+def probe_times(key_times, start=None, end=None, max_intervals: int | None = None, change=None) -> np.ndarray:
     """Probe times (p,) inside each interval of ``key_times`` (n,), kept inside [start, end].
 
     ``max_intervals`` bounds the cost on long tracks (each probe is one call
-    into the source, e.g. OpenUSD): beyond it, that many intervals evenly
-    spread over the track are probed.
+    into the source, e.g. OpenUSD): beyond it, half of that many intervals
+    evenly spread over the track are probed, and the other half are the
+    intervals of largest ``change`` (n - 1,) between their keys, where a
+    method is likeliest to depart.
     """
     k = np.asarray(key_times, dtype=np.float64).reshape(-1)
     if k.size < 2:
         return np.zeros(0)
     lo, width = k[:-1], np.diff(k)
     if max_intervals is not None and lo.size > max_intervals:
-        pick = np.unique(np.linspace(0, lo.size - 1, max_intervals).round().astype(np.intp))
+        half = max(max_intervals // 2, 1)
+        pick = np.linspace(0, lo.size - 1, half).round().astype(np.intp)
+        if change is not None:
+            pick = np.concatenate([pick, np.argsort(np.asarray(change))[-half:]])
+        pick = np.unique(pick)
         lo, width = lo[pick], width[pick]
     t = (lo[:, None] + PROBE_FRACTIONS[None, :] * width[:, None]).reshape(-1)
     keep = np.ones(t.shape, bool)
@@ -130,6 +138,18 @@ def transform_deviation(a, b):
     return rot, pos, scale
 
 
+def _key_change(members):
+    """(n - 1,) the largest key-to-key change (rotation radians + translation + scale) over tracks sharing key times."""
+    if members[0].key_count < 2:
+        return None
+    change = None
+    for t in members:
+        c = (quat_angle(t.rotation[:-1], t.rotation[1:]) + np.linalg.norm(np.diff(t.translation, axis=0), axis=1)
+             + np.abs(np.diff(t.scale, axis=0)).max(axis=1))
+        change = c if change is None else np.maximum(change, c)
+    return change
+
+
 def _entry(track, probes, rot, pos, scale, tol) -> dict:
     if probes.size == 0:
         return {"track": track.label, "probes": 0, "maxRotDeg": 0.0, "maxPos": 0.0, "maxScale": 0.0,
@@ -177,7 +197,7 @@ def measure_fidelity(tracks, method, *, start=None, end=None, extrapolate: str =
             continue
         groups.setdefault(track.times.tobytes(), []).append(track)
     for members in groups.values():
-        probes = probe_times(members[0].times, start, end, MAX_PROBED_INTERVALS)
+        probes = probe_times(members[0].times, start, end, MAX_PROBED_INTERVALS, _key_change(members))
         if method == "source" or probes.size == 0:
             zeros = np.zeros(probes.size if method == "source" else 0)
             out.extend(_entry(t, probes if method == "source" else zeros, zeros, zeros, zeros, tol) for t in members)

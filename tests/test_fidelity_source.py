@@ -228,3 +228,12 @@ def test_deviation_ignores_which_axis_carries_a_mirror(q, mags, axis, other):
     assert np.allclose(compose(*a), compose(*b), atol=1e-9)  # the premise, by scipy
     rot, pos, scale = transform_deviation(a, b)
     assert rot[0] < 1e-6 and pos[0] == 0 and scale[0] < 1e-12
+
+
+def test_long_tracks_probe_a_bounded_set_including_the_largest_change():
+    keys = np.arange(1001.0)
+    change = np.zeros(1000)
+    change[777] = 1.0  # the one interval where the keys move
+    p = probe_times(keys, max_intervals=64, change=change)
+    assert p.size <= 64 * 5
+    assert np.any((p > 777) & (p < 778))

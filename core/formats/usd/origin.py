@@ -131,8 +131,9 @@ def local_trs(rows, *, file=None, track=None, times=None, zero_scale_ok: bool = 
     check_affine(m, file=file, track=track, times=times)
     if zero_scale_ok and np.all(np.isfinite(m)):
         a = m[:, :3, :3]
-        sv = np.linalg.svd(a, compute_uv=False)
-        singular = sv[:, -1] <= SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300)
+        # |det| against the product of the column lengths: ~0 only for a (near) singular part
+        norms = np.linalg.norm(a, axis=1)
+        singular = np.abs(np.linalg.det(a)) <= SINGULAR_TOL * np.maximum(np.prod(norms, axis=1), 1e-300)
         if singular.any():
             return _with_singular(m, singular)
     try:

@@ -140,7 +140,34 @@ def _authored_euler(op, times, rotation, scale, signs):
     return euler, order, quat_make_continuous(best_r), best_s
 
 
-def _authored_signs(ops, times, rotation) -> np.ndarray:
+def _orient_values(ops, times, file: str, path: str) -> dict:
+    """{op name: (n, 4) w-first values or None if blocked at a key} of the orient ops at ``times``.
+
+    A NaN or Inf is refused here, as one in any other op is: OpenUSD
+    normalises an orient quaternion, turning NaN into identity, while in the
+    other ops a NaN reaches the local matrix, which :func:`local_trs` refuses.
+    """
+    out = {}
+    for op in ops:
+        if _op_type(op) != "orient":
+            continue
+        values = [op.Get(t) for t in times]
+        if any(q is None for q in values):  # a value block
+            out[op.GetOpName()] = None
+            values = [q for q in values if q is not None]
+            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64).reshape(-1, 4)
+        else:
+            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64)
+            out[op.GetOpName()] = arr
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            when = [t for t, q in zip(times, (op.Get(t) for t in times)) if q is not None]
+            raise KeybakeError(f"{op.GetOpName()}: expected finite numbers, got NaN or Inf",
+                               file=file, track=path, time=float(when[int(np.flatnonzero(bad)[0])]))
+    return out
+
+
+def _authored_signs(ops, orient: dict, rotation) -> np.ndarray:
     """``rotation`` with the signs of a lone ``orient`` op's authored quaternions.
 
     The decomposed matrices lose the sign; keeping the authored one lets
@@ -151,39 +178,10 @@ def _authored_signs(ops, times, rotation) -> np.ndarray:
     rot = [op for op in ops if _op_type(op) in _ROTATION_OPS]
     if len(rot) != 1 or _op_type(rot[0]) != "orient" or rot[0].IsInverseOp():
         return rotation
-    values = [rot[0].Get(t) for t in times]
-    if any(q is None for q in values):
-        return rotation
-    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64)
-    if authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
+    authored = orient.get(rot[0].GetOpName())
+    if authored is None or authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
         return rotation
     return np.where(np.sum(authored * rotation, axis=1, keepdims=True) < 0, -rotation, rotation)
-
-
-def _refuse_nan_samples(ops, file: str, path: str) -> None:
-    """A NaN or Inf in an orient op's samples is refused, as one in any other op is.
-
-    OpenUSD normalises an orient quaternion, turning NaN into identity; in the
-    other ops a NaN reaches the local matrix, which :func:`local_trs` refuses.
-    """
-    for op in ops:
-        if _op_type(op) != "orient":
-            continue
-        attr = op.GetAttr()
-        for t in attr.GetTimeSamples():
-            value = attr.Get(t)
-            if value is None:  # a value block
-                continue
-            if not np.all(np.isfinite(np.asarray(_plain(value), dtype=np.float64))):
-                raise KeybakeError(f"{op.GetOpName()}: expected finite numbers, got NaN or Inf",
-                                   file=file, track=path, time=float(t))
-
-
-def _plain(value):
-    """Numbers of a Gf value (quaternions as w, x, y, z)."""
-    if hasattr(value, "GetReal"):
-        return [value.GetReal(), *value.GetImaginary()]
-    return value
 
 
 def _source_text(ops, splines) -> str:
@@ -203,7 +201,7 @@ def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -
     times, splines = animated_times(ops)
     if not times.size:
         return None
-    _refuse_nan_samples(ops, file, path)
+    orient = _orient_values(ops, times.tolist(), file, path)
     # One C++ evaluation per key is unavoidable; everything after is one
     # vectorised decomposition for the whole prim.
     rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
@@ -217,7 +215,7 @@ def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -
     signs = euler_signs(ops, rot_op, times.tolist()) if rot_op is not None else None
     if signs is not None:
         euler, order, rotation, scale = _authored_euler(rot_op, times.tolist(), rotation, scale, signs)
-    rotation = _authored_signs(ops, times.tolist(), rotation)
+    rotation = _authored_signs(ops, orient, rotation)
     origin = UsdXformOrigin(source_file, path, file) if source_file else None
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
                  parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
