@@ -10,6 +10,7 @@ import keybake
 from keybake.errors import KeybakeError
 from keybake.fidelity import FIDELITY_KEY
 from keybake.formats import batch_target
+from keybake.world import SPACES, check_world_output
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .session import session
@@ -45,9 +46,11 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @click.option("--report", "report_path", metavar="FILE",
               help="Also write a JSON report of the bake: per input its output, tracks, samples and fidelity figures.")
 @sampling_options
+@click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
+              help="local: each track's own transform; world: composed through every ancestor (JSON output).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, report_path, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, space, report_path, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -61,10 +64,13 @@ def command(inputs, output, out_dir, input_format, output_format, select, report
         pairs = targets(inputs, output, out_dir, input_format, output_format)
         for _, dst in pairs:
             s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
+            if space == "world":
+                check_world_output(dst, output_format)
+        bake = keybake.world if space == "world" else keybake.resample
         bakes = []
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            baked = _bake(anim, src, select, sampling)
+            baked = _bake(bake, anim, src, select, sampling)
             s.save(baked, dst, output_format=output_format)
             s.progress(f"keybake: baked {src} -> {dst}")
             bakes.append(_bake_entry(src, dst, baked))
@@ -72,10 +78,10 @@ def command(inputs, output, out_dir, input_format, output_format, select, report
             _write_report(report_path, bakes)
 
 
-def _bake(anim, src, select, sampling):
-    """:func:`keybake.resample`, an empty bake's error naming the file as typed and the selection."""
+def _bake(bake, anim, src, select, sampling):
+    """``bake(anim, **sampling)``, an empty bake's error naming the file as typed and the selection."""
     try:
-        return keybake.resample(anim, **sampling)
+        return bake(anim, **sampling)
     except KeybakeError as e:
         if e.param == "allow_empty":
             e.file = src

@@ -181,3 +181,19 @@ def test_output_frames_per_second_is_the_bake_rate(tmp_path):
     assert baked.tracks[0].times[-1] == 48.0
     same, _ = quiet_resample(anim, step=0.5)
     assert same.frames_per_second == anim.frames_per_second
+
+
+def test_report_and_inspect_json_carry_the_fidelity_figures(tmp_path):
+    import json
+
+    out, rep = tmp_path / "o.usda", tmp_path / "report.json"
+    result = CliRunner().invoke(cli, ["resample", fid("spin5.usda"), "-o", str(out), "--report", str(rep)])
+    assert result.exit_code == 0, result.output
+    (bake,) = json.loads(rep.read_text())["bakes"]
+    assert bake["input"] == fid("spin5.usda") and bake["tracks"] == 1
+    (entry,) = bake["fidelity"]["tracks"]
+    assert entry["track"] == "/Top" and entry["maxRotDeg"] > 179 and entry["exceeds"]
+    shown = CliRunner().invoke(cli, ["inspect", "--json", fid("spin5.usda")])
+    assert shown.exit_code == 0, shown.output
+    (track,) = json.loads(shown.output)["tracks"]
+    assert track["fidelity"]["method"] == "slerp" and track["fidelity"]["maxRotDeg"] > 179
