@@ -17,7 +17,7 @@ import re
 # here, before any stage is opened, is enough; a value the user set is kept.
 os.environ.setdefault("USDC_USE_PREAD", "1")
 
-from pxr import Pcp, Tf, Usd, UsdUtils  # noqa: E402
+from pxr import Pcp, Sdf, Tf, Usd, UsdUtils  # noqa: E402
 
 from ...errors import KeybakeError, warn  # noqa: E402
 
@@ -84,6 +84,11 @@ def open_stage(path: str, file: str) -> Usd.Stage:
     """
     with captured_diagnostics() as messages:
         try:
+            # a layer still open in this process (a live stage holds it) is
+            # re-read if the file changed since: a read reads what is on disk now
+            layer = Sdf.Layer.Find(path)
+            if layer is not None:
+                layer.Reload()
             stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
         except Tf.ErrorException as exc:
             raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc)}", file=file) from None

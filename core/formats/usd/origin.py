@@ -9,8 +9,10 @@ offsets, value blocks, several rotate ops, mirrors and pivots all play
 exactly as OpenUSD plays them.  ``--method source`` and the fidelity check
 call it.
 
-Stages are opened once per process (:func:`cached_stage`), so a worker
-process that unpickles many origins of one file opens it once.
+The origins of one read share the reader's open stage while they live (so
+the file is not opened again, and a temporary stdin copy still evaluates);
+an unpickled origin (another process) opens its file once per process
+(:func:`cached_stage`).
 
 Conventions: quaternions w first; matrices column-vector (``GfMatrix4d`` is
 row-vector, so it is transposed); times are stage time codes.
@@ -65,6 +67,12 @@ def cached_stage(path: str):
             raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=path)
         _STAGES[key] = stage
     return stage
+
+
+def _stage_of(origin):
+    """The origin's own stage (held while the reader's tracks live), else the per-process cache."""
+    stage = origin._stage
+    return stage if stage is not None else cached_stage(origin.path)
 
 
 def remember_stage(path: str, stage) -> str:
@@ -176,16 +184,18 @@ class UsdXformOrigin:
         The file as the user named it, for messages.
     """
 
-    __slots__ = ("path", "prim", "file")
+    __slots__ = ("path", "prim", "file", "_stage")
 
-    def __init__(self, path: str, prim: str, file: str | None = None):
+    def __init__(self, path: str, prim: str, file: str | None = None, stage=None):
         self.path, self.prim, self.file = str(path), str(prim), file or str(path)
+        self._stage = stage  # the reader's open stage, while this object lives; not pickled
 
     def __getstate__(self):
         return (self.path, self.prim, self.file)
 
     def __setstate__(self, state):
         self.path, self.prim, self.file = state
+        self._stage = None
 
     def __repr__(self) -> str:
         return f"UsdXformOrigin({self.path!r}, {self.prim!r})"
@@ -194,7 +204,7 @@ class UsdXformOrigin:
         """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4)."""
         from pxr import Tf, Usd, UsdGeom
 
-        xf = UsdGeom.Xformable(cached_stage(self.path).GetPrimAtPath(self.prim))
+        xf = UsdGeom.Xformable(_stage_of(self).GetPrimAtPath(self.prim))
         if not xf:
             raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
         with _silenced():  # the reader reported the prim's diagnostics once already
@@ -224,18 +234,20 @@ class UsdJointOrigin:
     is cached and shared by the sibling joints asking for the same times.
     """
 
-    __slots__ = ("path", "prim", "joint", "index", "file")
+    __slots__ = ("path", "prim", "joint", "index", "file", "_stage")
     _last: dict = {}
 
-    def __init__(self, path: str, prim: str, joint: str, index: int, file: str | None = None):
+    def __init__(self, path: str, prim: str, joint: str, index: int, file: str | None = None, stage=None):
         self.path, self.prim, self.joint, self.index = str(path), str(prim), str(joint), int(index)
         self.file = file or str(path)
+        self._stage = stage  # the reader's open stage, while this object lives; not pickled
 
     def __getstate__(self):
         return (self.path, self.prim, self.joint, self.index, self.file)
 
     def __setstate__(self, state):
         self.path, self.prim, self.joint, self.index, self.file = state
+        self._stage = None
 
     def __repr__(self) -> str:
         return f"UsdJointOrigin({self.path!r}, {self.prim!r}, {self.joint!r})"
@@ -247,7 +259,7 @@ class UsdJointOrigin:
         hit = UsdJointOrigin._last.get("key")
         if hit == key:
             return UsdJointOrigin._last["value"]
-        prim = cached_stage(self.path).GetPrimAtPath(self.prim)
+        prim = _stage_of(self).GetPrimAtPath(self.prim)
         query = UsdSkel.Cache().GetAnimQuery(prim)
         if not query:
             raise KeybakeError("expected a SkelAnimation, got none at this path", file=self.file, track=self.prim)

@@ -51,7 +51,7 @@ from ...euler import quat_from_euler  # noqa: E402
 from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
 from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
-from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs, remember_stage  # noqa: E402
+from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
 
@@ -192,7 +192,7 @@ def _source_text(ops, splines) -> str:
     return text
 
 
-def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -> Track | None:
+def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     """The track of one xformable prim, or None when nothing is time-sampled or splined."""
     path = str(prim.GetPath())
     vet_ops(prim, file=file)
@@ -216,7 +216,7 @@ def _xform_track(prim, file: str, parent: str | None, source_file: str | None) -
     if signs is not None:
         euler, order, rotation, scale = _authored_euler(rot_op, times.tolist(), rotation, scale, signs)
     rotation = _authored_signs(ops, orient, rotation)
-    origin = UsdXformOrigin(source_file, path, file) if source_file else None
+    origin = UsdXformOrigin(source[0], path, file, stage=source[1])  # source: (file path, open stage)
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
                  parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
 
@@ -237,7 +237,7 @@ def _skel_channel(attr, times, joints, default, width, path, file):
     return out
 
 
-def _skel_tracks(prim, file: str, fallback_time: float, source_file: str | None) -> list[Track]:
+def _skel_tracks(prim, file: str, fallback_time: float, source) -> list[Track]:
     """One track per joint of a UsdSkelAnimation."""
     anim = UsdSkel.Animation(prim)
     path = str(prim.GetPath())
@@ -266,7 +266,7 @@ def _skel_tracks(prim, file: str, fallback_time: float, source_file: str | None)
     rotation = rotation / norm[..., None]
     return [Track(name=path, joint=joint, times=times, translation=translation[:, j],
                   rotation=rotation[:, j], scale=scale[:, j], source="usd:SkelAnimation",
-                  origin=UsdJointOrigin(source_file, path, joint, j, file) if source_file else None)
+                  origin=UsdJointOrigin(source[0], path, joint, j, file, stage=source[1]))
             for j, joint in enumerate(joints)]
 
 
@@ -306,17 +306,17 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
     """
     path = str(path)
     file = label or path
-    # a stage kept from an earlier read holds its layers: drop it, or a file
-    # changed on disk since would be read as it was
+    # a stage cached for unpickled origins holds its layers: drop it, or a
+    # file changed on disk since would be read as it was
     clear_stage_cache()
     forget_warnings(path)  # reported again by this read, once (the writer's reopening repeats none)
     stage = open_stage(path, file)
     timing = _stage_timing(stage)
     fallback = timing.get("start_time_code", 0.0)
-    source_file = remember_stage(path, stage)
+    source_file = os.path.abspath(path)
     try:
         with captured_diagnostics() as messages:
-            tracks = _traverse(stage, file, select, fallback, source_file)
+            tracks = _traverse(stage, file, select, fallback, (source_file, stage))
             _warn_instanced(stage, file, select)
     except Tf.CppException as exc:  # e.g. a .usdc truncated while it is read (USDC_USE_PREAD)
         raise KeybakeError(f"OpenUSD could not read the file (changed or truncated while read?): "
@@ -327,7 +327,7 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
                      if label is None else None, **timing)
 
 
-def _traverse(stage, file: str, select, fallback: float, source_file: str) -> list[Track]:
+def _traverse(stage, file: str, select, fallback: float, source) -> list[Track]:
     """The tracks of the stage's animated xformables and SkelAnimations, parents first."""
     tracks: list[Track] = []
     names: set = set()
@@ -336,9 +336,9 @@ def _traverse(stage, file: str, select, fallback: float, source_file: str) -> li
         if not _selected(prim_path, select):
             continue
         if prim.IsA(UsdSkel.Animation):
-            tracks.extend(_skel_tracks(prim, file, fallback, source_file))
+            tracks.extend(_skel_tracks(prim, file, fallback, source))
         elif prim.IsA(UsdGeom.Xformable):
-            track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names), source_file)
+            track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names), source)
             if track is not None:
                 tracks.append(track)
                 names.add(prim_path)
