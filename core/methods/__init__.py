@@ -14,6 +14,9 @@ from ..errors import KeybakeError
 from .base import Keys, Method, Query, build_keys, build_query
 from .linear import Euler, Nlerp, Slerp, Step
 from .screw import Dlb, Screw
+from .cubic import Cubic
+from .squad import Squad
+from .screw_spline import ScrewSpline
 from .source import Source
 
 __all__ = ["METHODS", "Method", "Keys", "Query", "register_method", "get_method", "build_keys", "build_query"]
@@ -46,5 +49,9 @@ def get_method(name) -> Method:
         raise KeybakeError(f"expected one of {', '.join(METHODS)}, got {name!r}", param="method") from None
 
 
-for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step(), Source()):
+for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step()):
     register_method(_method)
+register_method(Cubic())
+register_method(Squad())
+register_method(ScrewSpline())
+register_method(Source())
