@@ -1,0 +1,157 @@
+"""Track hierarchy (``Track.parent``) and world-space composition of affine maps.
+
+Conventions
+-----------
+Affine maps are column-vector 3×4 arrays ``[A | b]`` (``p' = A p + b``),
+shape (..., 3, 4); a local key is ``T · R · S`` (scale, then rotate, then
+translate).  The world map of a track is its parent's world map times its
+own local map.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import KeybakeError
+from .quaternion import matrix_from_quat
+
+__all__ = ["Forest", "forest", "affine_from_trs", "compose", "shell_error", "ball_error"]
+
+
+@dataclass(frozen=True)
+class Forest:
+    """Parent links of n tracks as index arrays.
+
+    Attributes
+    ----------
+    parent : ndarray, shape (n,)
+        Index of each track's parent track, -1 for a root.
+    depth : ndarray, shape (n,)
+        0 for a root, parent's depth + 1 otherwise.
+    height : ndarray, shape (n,)
+        Length of the longest chain of descendants below (0 for a leaf).
+    root : ndarray, shape (n,)
+        Index of each track's root (its tree).
+    """
+
+    parent: np.ndarray
+    depth: np.ndarray
+    height: np.ndarray
+    root: np.ndarray
+
+    def levels(self, members) -> list[np.ndarray]:
+        """``members`` (track indices) split by depth, shallowest first."""
+        members = np.asarray(members, dtype=np.intp)
+        depths = self.depth[members]
+        return [members[depths == d] for d in range(int(depths.max()) + 1 if members.size else 0)]
+
+    def trees(self) -> list[np.ndarray]:
+        """Track indices of each tree (roots in track order), parents before children."""
+        out = []
+        for r in np.flatnonzero(self.parent < 0):
+            members = np.flatnonzero(self.root == r)
+            out.append(members[np.argsort(self.depth[members], kind="stable")])
+        return out
+
+
+def _parent_of(track, by_label: dict, by_name: dict) -> int:
+    """Index of ``track``'s parent: ``Track.parent`` (a label or a name), else a UsdSkel joint path's parent."""
+    if track.parent:
+        hit = by_label.get(track.parent, by_name.get(track.parent))
+        if hit is None:
+            return -1  # the parent prim is not animated: the track's frame is fixed relative to the world
+        return hit
+    if track.joint and "/" in track.joint:
+        return by_label.get(f"{track.name}[{track.joint.rsplit('/', 1)[0]}]", -1)
+    return -1
+
+
+def forest(tracks, *, world: bool = True) -> Forest:
+    """The hierarchy of ``tracks`` (every track a root when ``world`` is False).
+
+    A ``parent`` naming no track leaves the track a root.  A joint of a
+    UsdSkel animation (``joint`` = "hips/spine") has the joint above it on
+    the same animation as its parent.
+
+    Raises
+    ------
+    KeybakeError
+        A cycle of parent links.
+    """
+    n = len(tracks)
+    parent = np.full(n, -1, dtype=np.intp)
+    if world:
+        by_label = {t.label: j for j, t in enumerate(tracks)}
+        by_name = {}
+        for j, t in enumerate(tracks):
+            by_name.setdefault(t.name, j) if t.joint is None else None
+        for j, t in enumerate(tracks):
+            p = _parent_of(t, by_label, by_name)
+            parent[j] = -1 if p == j else p
+    depth = np.full(n, -1, dtype=np.intp)
+    root = np.arange(n, dtype=np.intp)
+    for j in range(n):
+        chain = []
+        k = j
+        while k >= 0 and depth[k] < 0:
+            if k in chain:
+                raise KeybakeError("expected parent links without a cycle, got a cycle through "
+                                   f"{[tracks[i].label for i in chain]}", track=tracks[j].label)
+            chain.append(k)
+            k = parent[k]
+        base, top = (-1, None) if k < 0 else (depth[k], root[k])
+        for i in reversed(chain):
+            base += 1
+            depth[i] = base
+            top = i if top is None else top
+            root[i] = top
+    height = np.zeros(n, dtype=np.intp)
+    for j in np.argsort(-depth, kind="stable"):  # deepest first: children before parents
+        if parent[j] >= 0:
+            height[parent[j]] = max(height[parent[j]], height[j] + 1)
+    return Forest(parent, depth, height, root)
+
+
+def affine_from_trs(translation, rotation, scale) -> np.ndarray:
+    """``T · R · S`` as 3×4 maps, shape (..., 3, 4), from (..., 3), (..., 4) w first, (..., 3)."""
+    r = matrix_from_quat(rotation)
+    out = np.empty(r.shape[:-2] + (3, 4))
+    np.multiply(r, np.asarray(scale)[..., None, :], out=out[..., :3])
+    out[..., 3] = translation
+    return out
+
+
+def compose(a, b) -> np.ndarray:
+    """The map ``a · b`` (apply ``b`` first), shape (..., 3, 4)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.matmul(a[..., :3], b[..., :3], out=out[..., :3])
+    out[..., 3] = np.einsum("...ij,...j->...i", a[..., :3], b[..., 3]) + a[..., 3]
+    return out
+
+
+def shell_error(delta, radius: float) -> np.ndarray:
+    """Largest ``|Δ p|`` over the six points ``p = ±R e_i`` (ACL's shell), shape (...,).
+
+    ``delta`` (..., 3, 4) is the difference of two affine maps, so the
+    displacement of a point is ``Δ p``: ``|±R c_i + b|² = R²|c_i|² + |b|² ± 2R c_i·b``
+    for the columns ``c_i`` of its linear part and its translation ``b``.
+    """
+    cols = delta[..., :3]
+    b = delta[..., 3]
+    b2 = np.einsum("...i,...i->...", b, b)
+    c2 = np.einsum("...ij,...ij->...j", cols, cols)
+    cb = np.abs(np.einsum("...ij,...i->...j", cols, b))
+    sq = radius * radius * c2 + 2.0 * radius * cb
+    return np.sqrt(np.max(sq, axis=-1) + b2)
+
+
+def ball_error(delta, rho) -> np.ndarray:
+    """An upper bound of ``|Δ p|`` over every point ``|p| <= rho``: ``|b| + rho ‖A‖_F``, shape (...,).
+
+    ``|A p + b| <= |b| + ‖A‖₂ |p|`` and the spectral norm is at most the
+    Frobenius norm.
+    """
+    cols = delta[..., :3]
+    b = delta[..., 3]
+    return np.sqrt(np.einsum("...i,...i->...", b, b)) + rho * np.sqrt(np.einsum("...ij,...ij->...", cols, cols))

@@ -1,0 +1,255 @@
+"""``reduce``: the fewest keys that stay within a world-space error bound (issue 12).
+
+The measure is ACL's virtual-vertex error: the six points ±R along each
+local axis of a track (R the *shell* radius), carried by the track's world
+map (its parent's world map times its local map); the error at a time is the
+largest displacement of those points between the input and the result, both
+evaluated with the same method.  In ``space="world"`` (the default) a
+child's error includes every ancestor's reduction: parents are reduced
+first, each child is then reduced against its *reduced* parents.  So that a
+child stays reducible, a track with descendants gets a share of the
+tolerance, ``D·(depth + 1)/(depth + 1 + height)`` (a leaf gets all of D), and
+must keep that bound on a ball holding all its descendants' vertices.
+
+Checked times: every key time of every track of the same hierarchy plus the
+midpoint between consecutive ones.  The search tests the original key times
+of each track; the whole result is then re-evaluated at every checked time
+and keys are put back wherever the bound is exceeded, before the next level.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .compare import check_tolerances
+from .errors import KeybakeError
+from .hierarchy import affine_from_trs, compose, forest, shell_error
+from .methods import get_method
+from .model import Animation
+from .reduce_search import Level, repair, search
+from .resample import evaluate
+
+__all__ = ["reduce", "reduce_with_report", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",
+           "default_shell", "default_tolerance", "SPACES"]
+
+#: Defaults in metres (converted with the stage's metersPerUnit, default 0.01 m per unit).
+REDUCE_DEFAULTS = dict(tolerance_m=1e-4, shell_m=0.03, meters_per_unit=0.01, method="slerp", space="world")
+SPACES = ("world", "local")
+#: Samples (tracks × checked times) held per group of hierarchies; bounds memory (~300 B each).
+GROUP_SAMPLES = 1 << 21
+
+
+def _meters_per_unit(animation: Animation) -> float:
+    mpu = animation.metadata.get("metersPerUnit")
+    try:
+        mpu = float(mpu)
+    except (TypeError, ValueError):
+        return REDUCE_DEFAULTS["meters_per_unit"]
+    return mpu if math.isfinite(mpu) and mpu > 0 else REDUCE_DEFAULTS["meters_per_unit"]
+
+
+def default_shell(animation: Animation) -> float:
+    """3 cm in scene units: 0.03 / metersPerUnit (3 units for centimetre scenes, the default)."""
+    return REDUCE_DEFAULTS["shell_m"] / _meters_per_unit(animation)
+
+
+def default_tolerance(animation: Animation) -> float:
+    """0.1 mm in scene units: 1e-4 / metersPerUnit (0.01 units for centimetre scenes)."""
+    return REDUCE_DEFAULTS["tolerance_m"] / _meters_per_unit(animation)
+
+
+@dataclass(frozen=True)
+class TrackReduction:
+    """Figures for one track: keys in and out, the budget it was held to, and the measured error.
+
+    ``max_error`` is the largest shell-vertex displacement over the checked
+    times (scene units), at ``worst_time``.
+    """
+
+    label: str
+    keys_in: int
+    keys_out: int
+    budget: float
+    max_error: float
+    worst_time: float | None
+
+    def as_dict(self) -> dict:
+        return {"label": self.label, "keysIn": self.keys_in, "keysOut": self.keys_out, "budget": self.budget,
+                "maxError": self.max_error, "worstTime": self.worst_time}
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """What :func:`reduce_with_report` did: the result and per-track figures."""
+
+    animation: Animation
+    tracks: tuple
+    tolerance: float
+    shell: float
+    method: str
+    space: str
+    reference: str
+    checked_times: int
+
+    @property
+    def keys_in(self) -> int:
+        return sum(t.keys_in for t in self.tracks)
+
+    @property
+    def keys_out(self) -> int:
+        return sum(t.keys_out for t in self.tracks)
+
+    @property
+    def max_error(self) -> float:
+        return max((t.max_error for t in self.tracks), default=0.0)
+
+    def as_dict(self) -> dict:
+        return {"tolerance": self.tolerance, "shell": self.shell, "method": self.method, "space": self.space,
+                "reference": self.reference, "checkedTimes": self.checked_times, "keysIn": self.keys_in,
+                "keysOut": self.keys_out, "maxError": self.max_error, "tracks": [t.as_dict() for t in self.tracks]}
+
+
+def _budgets(f, tolerance: float) -> np.ndarray:
+    return tolerance * (f.depth + 1) / (f.depth + 1 + f.height)
+
+
+def _groups(tracks, f) -> list[np.ndarray]:
+    """Whole trees batched so tracks × checked times stays near GROUP_SAMPLES."""
+    out, current, size = [], [], 0
+    for tree in f.trees():
+        cost = len(tree) * 2 * max(tracks[j].key_count for j in tree)
+        if current and size + cost > GROUP_SAMPLES:
+            out.append(np.concatenate(current))
+            current, size = [], 0
+        current.append(tree)
+        size += cost
+    if current:
+        out.append(np.concatenate(current))
+    return out
+
+
+def _checked_times(tracks) -> np.ndarray:
+    t = np.unique(np.concatenate([tr.times for tr in tracks]))
+    return np.union1d(t, 0.5 * (t[:-1] + t[1:]))
+
+
+def _reference(tracks, members, f, grid, reference, shell):
+    """Reference world maps (n, G, 3, 4) and descendant-ball radii (n, G) of a group (rows = ``members``)."""
+    group = [tracks[j] for j in members]
+    t, r, s, _ = evaluate(group, grid, method=reference)
+    world = affine_from_trs(t, r, s)
+    row = {int(j): i for i, j in enumerate(members)}
+    parent_row = np.array([row.get(int(f.parent[j]), -1) for j in members], dtype=np.intp)
+    for i in range(len(members)):  # members are ordered parents first
+        if parent_row[i] >= 0:
+            world[i] = compose(world[parent_row[i]], world[i])
+    rho = np.zeros(world.shape[:2])
+    reach = np.linalg.norm(t, axis=-1)  # |t_c| + max|s_c|·rho_c bounds a child's ball in its parent's frame
+    stretch = np.abs(s).max(axis=-1)
+    for i in reversed(range(len(members))):
+        p = parent_row[i]
+        if p >= 0:
+            child = np.maximum(rho[i], shell)
+            rho[p] = np.maximum(rho[p], reach[i] + stretch[i] * child)
+    rho[rho > 0] = np.maximum(rho[rho > 0], shell)
+    return world, rho, parent_row
+
+
+def _reduce_group(tracks, members, f, budgets, tolerance, shell, method, reference, method_name):
+    grid = _checked_times([tracks[j] for j in members])
+    ref, rho, parent_row = _reference(tracks, members, f, grid, reference, shell)
+    world = np.empty_like(ref)
+    out = {}
+    row_of = {int(j): i for i, j in enumerate(members)}
+    for level_members in f.levels(members):
+        rows = np.array([row_of[int(j)] for j in level_members], dtype=np.intp)
+        level = Level.build([tracks[j] for j in level_members], rows, parent_row[rows], budgets[level_members],
+                            grid, ref, world, rho, shell, method)
+        keep = search(level)
+        reduced, _ = repair(level, keep, evaluate, method_name)
+        for j, tr in zip(level_members, reduced):
+            out[int(j)] = tr
+    err = shell_error(world - ref, shell)  # (n, G): the measured figure, own vertices only
+    figures = {}
+    for i, j in enumerate(members):
+        worst = int(np.argmax(err[i]))
+        figures[int(j)] = (float(err[i, worst]), float(grid[worst]))
+    return out, figures, len(grid)
+
+
+def reduce_with_report(animation: Animation, tolerance=None, shell=None, method="slerp", space="world",
+                       reference=None) -> Reduction:
+    """:func:`reduce`, returning the result with per-track figures (:class:`Reduction`)."""
+    tolerance = default_tolerance(animation) if tolerance is None else tolerance
+    shell = default_shell(animation) if shell is None else shell
+    tol = check_tolerances(tolerance=tolerance, shell=shell)
+    tolerance, shell = tol["tolerance"], tol["shell"]
+    if space not in SPACES:
+        raise KeybakeError(f"expected one of {', '.join(SPACES)}, got {space!r}", param="space")
+    meth = get_method(method)
+    method_name = meth.name
+    reference = method_name if reference is None else get_method(reference).name
+    tracks = animation.tracks
+    if not tracks:
+        return Reduction(animation, (), tolerance, shell, method_name, space, reference, 0)
+    f = forest(tracks, world=space == "world")
+    budgets = _budgets(f, tolerance)
+    reduced, figures, checked = {}, {}, 0
+    for members in _groups(tracks, f):
+        out, figs, n_checked = _reduce_group(tracks, members, f, budgets, tolerance, shell, meth, reference,
+                                             method_name)
+        reduced.update(out)
+        figures.update(figs)
+        checked = max(checked, n_checked)
+    rows = []
+    for j, tr in enumerate(tracks):
+        err, at = figures[j]
+        if not err <= tolerance:
+            raise KeybakeError(f"reduce exceeded its tolerance ({err:.6g} > {tolerance:.6g}); this is a bug",
+                               track=tr.label, time=at, param="tolerance")
+        rows.append(TrackReduction(tr.label, tr.key_count, reduced[j].key_count, float(budgets[j]), err, at))
+    result = animation.replace(tracks=tuple(reduced[j] for j in range(len(tracks))))
+    return Reduction(result, tuple(rows), tolerance, shell, method_name, space, reference, checked)
+
+
+def reduce(animation: Animation, tolerance=None, shell=None, method="slerp", space="world",
+           reference=None) -> Animation:
+    """Keep the fewest keys of each track that stay within ``tolerance`` of the input.
+
+    Parameters
+    ----------
+    animation : Animation
+    tolerance : float, optional
+        D, scene units: the largest allowed displacement of any virtual
+        vertex at any checked time.  Default 1e-4 m (0.1 mm) in scene units
+        (:func:`default_tolerance`).
+    shell : float, optional
+        R > 0, scene units: the virtual vertices are ±R along each local axis
+        of a track.  Default 3 cm in scene units (:func:`default_shell`): 3
+        for the default metersPerUnit 0.01.
+    method : str or Method
+        How the result is evaluated between its keys (any registered method).
+    space : {"world", "local"}
+        "world" measures through the ``parent`` links (a child's error
+        includes its ancestors' reductions); "local" measures each track in
+        its parent's frame.
+    reference : str or Method, optional
+        How the input is evaluated for comparison (default: ``method``;
+        e.g. "source" to compare with the source file's own evaluation).
+
+    Returns
+    -------
+    Animation
+        The same tracks, each with a subset of its keys (the first always
+        kept); timing and metadata unchanged.
+
+    Raises
+    ------
+    KeybakeError
+        A tolerance that is negative or not finite, a shell radius <= 0
+        (``param`` names it), an unknown method or space, or a tolerance
+        that even every key misses (``method`` and ``reference`` differ).
+    """
+    return reduce_with_report(animation, tolerance, shell, method, space, reference).animation
