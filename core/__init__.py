@@ -12,6 +12,7 @@ from .errors import KeybakeError, KeybakeWarning  # noqa: E402
 from .model import Animation, Track, EULER_ORDERS, track_euler  # noqa: E402
 from .formats import load, save  # noqa: E402
 from .resample import resample, evaluate, RESAMPLE_DEFAULTS  # noqa: E402
+from .reduce import reduce, reduce_with_report, REDUCE_DEFAULTS  # noqa: E402
 from . import methods, interpolate  # noqa: E402
 from .methods import Method, METHODS, register_method, get_method  # noqa: E402
 from .quaternion import (  # noqa: E402

@@ -31,7 +31,7 @@ from .model import Animation
 from .reduce_search import Level, repair, search
 from .resample import evaluate
 
-__all__ = ["reduce", "reduce_with_report", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",
+__all__ = ["reduce", "reduce_with_report", "measure_errors", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",
            "default_shell", "default_tolerance", "SPACES"]
 
 #: Defaults in metres (converted with the stage's metersPerUnit, default 0.01 m per unit).
@@ -111,8 +111,13 @@ class Reduction:
                 "keysOut": self.keys_out, "maxError": self.max_error, "tracks": [t.as_dict() for t in self.tracks]}
 
 
+#: The search holds each track a hair inside its share, so that rounding in the
+#: independent re-measurement (another evaluation order) cannot exceed D.
+BUDGET_MARGIN = 1e-9
+
+
 def _budgets(f, tolerance: float) -> np.ndarray:
-    return tolerance * (f.depth + 1) / (f.depth + 1 + f.height)
+    return tolerance * (1.0 - BUDGET_MARGIN) * (f.depth + 1) / (f.depth + 1 + f.height)
 
 
 def _groups(tracks, f) -> list[np.ndarray]:
@@ -157,7 +162,7 @@ def _reference(tracks, members, f, grid, reference, shell):
     return world, rho, parent_row
 
 
-def _reduce_group(tracks, members, f, budgets, tolerance, shell, method, reference, method_name):
+def _reduce_group(tracks, members, f, budgets, shell, method, reference, method_name):
     grid = _checked_times([tracks[j] for j in members])
     ref, rho, parent_row = _reference(tracks, members, f, grid, reference, shell)
     world = np.empty_like(ref)
@@ -171,12 +176,37 @@ def _reduce_group(tracks, members, f, budgets, tolerance, shell, method, referen
         reduced, _ = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr
-    err = shell_error(world - ref, shell)  # (n, G): the measured figure, own vertices only
-    figures = {}
-    for i, j in enumerate(members):
-        worst = int(np.argmax(err[i]))
-        figures[int(j)] = (float(err[i, worst]), float(grid[worst]))
-    return out, figures, len(grid)
+    return out, len(grid)
+
+
+def measure_errors(original: Animation, result: Animation, *, shell: float, method="slerp", space="world",
+                   reference=None) -> list[tuple[float, float]]:
+    """World- (or local-) space shell error of ``result`` against ``original``, per track.
+
+    Both are evaluated from scratch at the checked times of ``original``
+    (every key time of a hierarchy plus the midpoints): ``original`` with
+    ``reference`` (default ``method``), ``result`` with ``method``; each
+    is composed through its parents.  Tracks are matched by position.
+
+    Returns
+    -------
+    list of (max_error, worst_time)
+        One per track, scene units and time code.
+    """
+    shell = check_tolerances(shell=shell)["shell"]
+    method = get_method(method).name
+    reference = method if reference is None else get_method(reference).name
+    f = forest(original.tracks, world=space == "world")
+    out = [None] * len(original.tracks)
+    for members in _groups(original.tracks, f):
+        grid = _checked_times([original.tracks[j] for j in members])
+        ref, _, _ = _reference(original.tracks, members, f, grid, reference, shell)
+        got, _, _ = _reference(result.tracks, members, f, grid, method, shell)
+        err = shell_error(got - ref, shell)
+        for i, j in enumerate(members):
+            worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
+            out[j] = (float(err[i, worst]) if np.isfinite(err[i, worst]) else float("inf"), float(grid[worst]))
+    return out
 
 
 def reduce_with_report(animation: Animation, tolerance=None, shell=None, method="slerp", space="world",
@@ -196,13 +226,14 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
         return Reduction(animation, (), tolerance, shell, method_name, space, reference, 0)
     f = forest(tracks, world=space == "world")
     budgets = _budgets(f, tolerance)
-    reduced, figures, checked = {}, {}, 0
+    reduced, checked = {}, 0
     for members in _groups(tracks, f):
-        out, figs, n_checked = _reduce_group(tracks, members, f, budgets, tolerance, shell, meth, reference,
-                                             method_name)
+        out, n_checked = _reduce_group(tracks, members, f, budgets, shell, meth, reference, method_name)
         reduced.update(out)
-        figures.update(figs)
         checked = max(checked, n_checked)
+    result = animation.replace(tracks=tuple(reduced[j] for j in range(len(tracks))))
+    # verified, not assumed: the result is evaluated again from scratch and measured
+    figures = measure_errors(animation, result, shell=shell, method=method_name, space=space, reference=reference)
     rows = []
     for j, tr in enumerate(tracks):
         err, at = figures[j]
@@ -210,7 +241,6 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
             raise KeybakeError(f"reduce exceeded its tolerance ({err:.6g} > {tolerance:.6g}); this is a bug",
                                track=tr.label, time=at, param="tolerance")
         rows.append(TrackReduction(tr.label, tr.key_count, reduced[j].key_count, float(budgets[j]), err, at))
-    result = animation.replace(tracks=tuple(reduced[j] for j in range(len(tracks))))
     return Reduction(result, tuple(rows), tolerance, shell, method_name, space, reference, checked)
 
 

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation, Slerp
 import keybake
 from keybake.reduce import reduce_with_report
 
-FEW = settings(max_examples=40, deadline=None)
+FEW = settings(max_examples=80, deadline=None)
 
 
 def _wxyz_to_scipy(q):
