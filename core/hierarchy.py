@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import KeybakeError
-from .quaternion import matrix_from_quat
 
 __all__ = ["Forest", "forest", "affine_from_trs", "compose", "shell_error", "ball_error"]
 
@@ -114,10 +113,29 @@ def forest(tracks, *, world: bool = True) -> Forest:
 
 
 def affine_from_trs(translation, rotation, scale) -> np.ndarray:
-    """``T · R · S`` as 3×4 maps, shape (..., 3, 4), from (..., 3), (..., 4) w first, (..., 3)."""
-    r = matrix_from_quat(rotation)
-    out = np.empty(r.shape[:-2] + (3, 4))
-    np.multiply(r, np.asarray(scale)[..., None, :], out=out[..., :3])
+    """``T · R · S`` as 3×4 maps, shape (..., 3, 4), from (..., 3), (..., 4) w first, (..., 3).
+
+    The rotation is ``R(q / |q|)`` (any non-zero quaternion), written entry by
+    entry: this runs on every checked sample, so no (..., 3, 3) temporaries.
+    """
+    q = np.asarray(rotation, dtype=np.float64)
+    s = np.asarray(scale, dtype=np.float64)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    k = 2.0 / (w * w + x * x + y * y + z * z)
+    x2, y2, z2 = x * k, y * k, z * k
+    xx, yy, zz, xy, xz, yz = x * x2, y * y2, z * z2, x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    sx, sy, sz = s[..., 0], s[..., 1], s[..., 2]
+    out = np.empty(np.broadcast_shapes(q.shape[:-1], s.shape[:-1]) + (3, 4))
+    out[..., 0, 0] = (1.0 - (yy + zz)) * sx
+    out[..., 0, 1] = (xy - wz) * sy
+    out[..., 0, 2] = (xz + wy) * sz
+    out[..., 1, 0] = (xy + wz) * sx
+    out[..., 1, 1] = (1.0 - (xx + zz)) * sy
+    out[..., 1, 2] = (yz - wx) * sz
+    out[..., 2, 0] = (xz - wy) * sx
+    out[..., 2, 1] = (yz + wx) * sy
+    out[..., 2, 2] = (1.0 - (xx + yy)) * sz
     out[..., 3] = translation
     return out
 

@@ -7,9 +7,9 @@ largest displacement of those points between the input and the result, both
 evaluated with the same method.  In ``space="world"`` (the default) a
 child's error includes every ancestor's reduction: parents are reduced
 first, each child is then reduced against its *reduced* parents.  So that a
-child stays reducible, a track with descendants gets a share of the
-tolerance, ``D·(depth + 1)/(depth + 1 + height)`` (a leaf gets all of D), and
-must keep that bound on a ball holding all its descendants' vertices.
+child stays reducible, a track with descendants must also stay within D at
+its descendants' vertices (carried by their input motion): even keeping all
+its keys, a child is then within D.
 
 Checked times: every key time of every track of the same hierarchy plus the
 midpoint between consecutive ones.  The search tests the original key times
@@ -117,7 +117,10 @@ BUDGET_MARGIN = 1e-9
 
 
 def _budgets(f, tolerance: float) -> np.ndarray:
-    return tolerance * (1.0 - BUDGET_MARGIN) * (f.depth + 1) / (f.depth + 1 + f.height)
+    # Every track may use all of D; a track with descendants must also keep D
+    # at their vertices, so a child keeping all its keys is within D.  (Shares
+    # D·((depth+1)/(depth+1+height))^p measured no better on bench/reduce.py.)
+    return np.full(len(f.depth), tolerance * (1.0 - BUDGET_MARGIN))
 
 
 def _groups(tracks, f) -> list[np.ndarray]:
@@ -141,42 +144,66 @@ def _checked_times(tracks) -> np.ndarray:
 
 
 def _reference(tracks, members, f, grid, reference, shell):
-    """Reference world maps (n, G, 3, 4) and descendant-ball radii (n, G) of a group (rows = ``members``)."""
+    """Reference world maps (n, G, 3, 4) of a group (rows = ``members``), their parent rows, and
+    each inner track's descendants: origins in its frame (G, k, 3) and the chain's stretch (G, k)."""
     group = [tracks[j] for j in members]
     t, r, s, _ = evaluate(group, grid, method=reference)
-    world = affine_from_trs(t, r, s)
+    local = affine_from_trs(t, r, s)
     row = {int(j): i for i, j in enumerate(members)}
     parent_row = np.array([row.get(int(f.parent[j]), -1) for j in members], dtype=np.intp)
+    world = local.copy()
     for i in range(len(members)):  # members are ordered parents first
         if parent_row[i] >= 0:
-            world[i] = compose(world[parent_row[i]], world[i])
-    rho = np.zeros(world.shape[:2])
-    reach = np.linalg.norm(t, axis=-1)  # |t_c| + max|s_c|·rho_c bounds a child's ball in its parent's frame
-    stretch = np.abs(s).max(axis=-1)
-    for i in reversed(range(len(members))):
+            world[i] = compose(world[parent_row[i]], local[i])
+    return world, parent_row, _descendants(local, s, parent_row)
+
+
+def _descendants(local, scale, parent_row) -> dict:
+    """row -> (origins (G, k, 3), stretch (G, k)) of every descendant, in the row's frame.
+
+    A descendant's vertex ``o + C v`` (``|v| = R``) lies within ``R·stretch`` of
+    its origin ``o``: ``stretch`` is the product of the largest |scale| along
+    the chain of local maps ``C`` down to it.
+    """
+    stretch = np.abs(scale).max(axis=-1)  # (n, G)
+    pending, below = {}, {}
+    for i in reversed(range(len(parent_row))):  # every child has a later row than its parent
+        if i in pending:  # all of i's children are done
+            pts, st = pending.pop(i)
+            below[i] = (np.concatenate(pts, axis=1), np.concatenate(st, axis=1))
         p = parent_row[i]
-        if p >= 0:
-            child = np.maximum(rho[i], shell)
-            rho[p] = np.maximum(rho[p], reach[i] + stretch[i] * child)
-    rho[rho > 0] = np.maximum(rho[rho > 0], shell)
-    return world, rho, parent_row
+        if p < 0:
+            continue
+        pts, st = pending.setdefault(p, ([], []))
+        pts.append(local[i][:, None, :, 3])  # the child's own origin
+        st.append(stretch[i][:, None])
+        if i in below:  # and its descendants, carried by its local map
+            x, k = below[i]
+            pts.append(np.einsum("gij,gkj->gki", local[i][:, :, :3], x) + local[i][:, None, :, 3])
+            st.append(stretch[i][:, None] * k)
+    return below
 
 
 def _reduce_group(tracks, members, f, budgets, shell, method, reference, method_name):
     grid = _checked_times([tracks[j] for j in members])
-    ref, rho, parent_row = _reference(tracks, members, f, grid, reference, shell)
+    ref, parent_row, below = _reference(tracks, members, f, grid, reference, shell)
     world = np.empty_like(ref)
     out = {}
     row_of = {int(j): i for i, j in enumerate(members)}
     for level_members in f.levels(members):
         rows = np.array([row_of[int(j)] for j in level_members], dtype=np.intp)
         level = Level.build([tracks[j] for j in level_members], rows, parent_row[rows], budgets[level_members],
-                            grid, ref, world, rho, shell, method)
+                            grid, ref, world, [below.get(int(i)) for i in rows], shell, method)
         keep = search(level)
         reduced, _ = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr
-    return out, len(grid)
+    err = shell_error(world - ref, shell)  # (n, G): the re-evaluated result against the reference
+    figures = {}
+    for i, j in enumerate(members):
+        worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
+        figures[int(j)] = (float(err[i, worst]), float(grid[worst]))
+    return out, figures, len(grid)
 
 
 def measure_errors(original: Animation, result: Animation, *, shell: float, method="slerp", space="world",
@@ -200,8 +227,8 @@ def measure_errors(original: Animation, result: Animation, *, shell: float, meth
     out = [None] * len(original.tracks)
     for members in _groups(original.tracks, f):
         grid = _checked_times([original.tracks[j] for j in members])
-        ref, _, _ = _reference(original.tracks, members, f, grid, reference, shell)
-        got, _, _ = _reference(result.tracks, members, f, grid, method, shell)
+        ref = _reference(original.tracks, members, f, grid, reference, shell)[0]
+        got = _reference(result.tracks, members, f, grid, method, shell)[0]
         err = shell_error(got - ref, shell)
         for i, j in enumerate(members):
             worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
@@ -226,14 +253,13 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
         return Reduction(animation, (), tolerance, shell, method_name, space, reference, 0)
     f = forest(tracks, world=space == "world")
     budgets = _budgets(f, tolerance)
-    reduced, checked = {}, 0
+    reduced, figures, checked = {}, {}, 0
     for members in _groups(tracks, f):
-        out, n_checked = _reduce_group(tracks, members, f, budgets, shell, meth, reference, method_name)
+        out, figs, n_checked = _reduce_group(tracks, members, f, budgets, shell, meth, reference, method_name)
         reduced.update(out)
+        figures.update(figs)
         checked = max(checked, n_checked)
     result = animation.replace(tracks=tuple(reduced[j] for j in range(len(tracks))))
-    # verified, not assumed: the result is evaluated again from scratch and measured
-    figures = measure_errors(animation, result, shell=shell, method=method_name, space=space, reference=reference)
     rows = []
     for j, tr in enumerate(tracks):
         err, at = figures[j]

@@ -15,9 +15,10 @@ none does: the bound is measured, not assumed.
 
 An error is the world-space displacement of the track's virtual vertices
 (:func:`~keybake.hierarchy.shell_error`), with the parent's *reduced* world
-map; a track with children must also keep the bound
-:func:`~keybake.hierarchy.ball_error` on the ball (radius ``rho``) that holds
-all its descendants' vertices, so its children stay reducible.
+map; a track with children must also keep its budget at its descendants'
+vertices, bounded by ``|Δ o| + R·stretch·‖ΔA‖_F`` for a descendant's origin
+``o`` (in the track's frame, carried by the input's motion), so its children
+stay reducible.
 """
 from __future__ import annotations
 
@@ -26,15 +27,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import KeybakeError
-from .hierarchy import affine_from_trs, ball_error, compose, shell_error
+from .hierarchy import affine_from_trs, compose, shell_error
 from .methods import Keys, Query
 from .model import track_euler
 from .quaternion import quat_make_continuous
 
-__all__ = ["Level", "search", "repair", "POINTS_PER_CALL"]
+__all__ = ["Level", "search", "greedy", "merge", "repair", "POINTS_PER_CALL", "CHUNK_KEYS"]
 
 #: Candidate points evaluated per method call, bounding temporaries (~200 B each).
 POINTS_PER_CALL = 1 << 18
+#: Longest piece of a track the greedy search walks on its own (pieces run side by side).
+CHUNK_KEYS = 256
 
 
 @dataclass
@@ -43,8 +46,10 @@ class Level:
 
     ``rows`` are the tracks' rows in the group arrays ``ref`` (reference
     world maps, (n, G, 3, 4)), ``world`` (reduced world maps, filled level by
-    level) and ``rho`` ((n, G) radius of the descendants' ball, 0 for a
-    leaf); ``parent_rows`` the parent's row or -1.  ``grid_index`` (K,) is
+    level); ``below`` (level tracks, G, k, 3) descendants' origins in each
+    track's frame with ``stretch`` (level tracks, G, k) and ``inner`` (level
+    tracks,) marking the tracks that have any (padded by repeating the first);
+    ``parent_rows`` the parent's row or -1.  ``grid_index`` (K,) is
     each key's index in the checked times ``grid`` (G,).
     """
 
@@ -64,12 +69,14 @@ class Level:
     grid: np.ndarray
     ref: np.ndarray
     world: np.ndarray
-    rho: np.ndarray
+    below: np.ndarray
+    stretch: np.ndarray
+    inner: np.ndarray
     shell: float
     method: object
 
     @classmethod
-    def build(cls, tracks, rows, parent_rows, budget, grid, ref, world, rho, shell, method) -> "Level":
+    def build(cls, tracks, rows, parent_rows, budget, grid, ref, world, below, shell, method) -> "Level":
         counts = [t.key_count for t in tracks]
         cat = lambda arrays: np.concatenate(arrays)  # noqa: E731
         eulers = [track_euler(t) for t in tracks] if method.needs_euler else [(np.zeros((c, 3)), "XYZ") for c in counts]
@@ -80,7 +87,7 @@ class Level:
                    cat([t.scale for t in tracks]), cat([e for e, _ in eulers]),
                    np.repeat(np.array([o for _, o in eulers], dtype=object), counts),
                    np.repeat(np.arange(len(tracks)), counts), np.searchsorted(grid, times), grid,
-                   ref, world, rho, shell, method)
+                   ref, world, *_pad(below, len(grid)), shell, method)
 
     def errors(self, local, track, g) -> np.ndarray:
         """Budget measure at grid indices ``g`` (P,) of tracks ``track`` (P,) whose local maps are ``local`` (P, 3, 4)."""
@@ -93,11 +100,29 @@ class Level:
         rows = self.rows[track]
         delta = world - self.ref[rows, g]
         err = shell_error(delta, self.shell)
-        rho = self.rho[rows, g]
-        inner = rho > 0
+        inner = self.inner[track]
         if inner.any():
-            err[inner] = np.maximum(err[inner], ball_error(delta[inner], rho[inner]))
+            d = delta[inner]
+            pts = self.below[track[inner], g[inner]]  # (p, k, 3)
+            moved = np.einsum("pij,pkj->pki", d[:, :, :3], pts) + d[:, None, :, 3]
+            lin = np.sqrt(np.einsum("pij,pij->p", d[:, :, :3], d[:, :, :3]))
+            bound = np.sqrt(np.einsum("pki,pki->pk", moved, moved)) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
+            err[inner] = np.maximum(err[inner], bound.max(axis=1))
         return err
+
+
+def _pad(below, g):
+    """Stack per-track (G, k, 3) descendant origins into (tracks, G, kmax, 3), repeating each track's first point."""
+    k = max((b[0].shape[1] for b in below if b is not None), default=1)
+    pts = np.zeros((len(below), g, k, 3))
+    st = np.zeros((len(below), g, k))
+    inner = np.array([b is not None for b in below], dtype=bool)
+    for j, b in enumerate(below):
+        if b is not None:
+            x, s = b
+            pts[j, :, :x.shape[1]], st[j, :, :x.shape[1]] = x, s
+            pts[j, :, x.shape[1]:], st[j, :, x.shape[1]:] = x[:, :1], s[:, :1]
+    return pts, st, inner
 
 
 def _pair_errors(level: Level, a, b) -> np.ndarray:
@@ -143,24 +168,93 @@ def _pair_errors_block(level: Level, a, b) -> np.ndarray:
     return np.maximum.reduceat(err, starts)
 
 
-def search(level: Level) -> np.ndarray:
-    """Keys to keep, (K,) bool: bottom-up merging until every interior kept key is stuck."""
+def search(level: Level, chunk: int = None) -> np.ndarray:
+    """Keys to keep, (K,) bool: :func:`greedy` over chunks, then :func:`merge` across their seams."""
+    chunk = CHUNK_KEYS if chunk is None else chunk
+    keep, seams = greedy(level, chunk)
+    return merge(level, keep, stuck=~seams)
+
+
+def _chunks(level: Level, chunk: int):
+    """Start and end key (global indices) of pieces of at most ``chunk`` intervals of each track."""
+    starts, ends = [], []
+    for lo, hi in zip(level.offsets[:-1], level.offsets[1:]):
+        edges = np.unique(np.r_[np.arange(lo, hi - 1, chunk), hi - 1])
+        starts.append(edges[:-1])
+        ends.append(edges[1:])
+    cat = lambda a: np.concatenate(a) if a else np.zeros(0, np.intp)  # noqa: E731
+    return cat(starts).astype(np.intp), cat(ends).astype(np.intp)
+
+
+def greedy(level: Level, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+    """Furthest-reaching segments: from each kept key, the furthest key the segment may end at.
+
+    Every piece of at most ``chunk`` intervals (:func:`_chunks`) advances at
+    once: each round tests one candidate end per piece — doubling the reach
+    until a test fails, then bisecting — all pieces' candidates in one
+    :func:`_pair_errors` call.  Returns ``keep`` (K,) and ``seams`` (K,), the
+    pieces' inner boundaries (kept by construction; :func:`merge` retests them).
+    """
     k = len(level.times)
-    keep = np.ones(k, dtype=bool)
-    stuck = np.zeros(k, dtype=bool)
-    ends = np.zeros(k, dtype=bool)
+    keep = np.zeros(k, dtype=bool)
+    keep[level.offsets[:-1]] = True
+    keep[level.offsets[1:] - 1] = True
+    start, stop = _chunks(level, chunk)
+    seams = np.zeros(k, dtype=bool)
+    seams[start] = True
+    seams[level.offsets[:-1]] = False
+    keep[start] = True
+    a = start.copy()                    # current segment start of each piece
+    good = np.minimum(a + 1, stop)      # furthest end known to pass
+    bad = np.full(len(a), -1)           # nearest end known to fail (-1: none yet)
+    budget = level.budget[level.track_of[start]] if len(start) else np.zeros(0)
+    while True:
+        active = np.flatnonzero(a < stop)
+        if active.size == 0:
+            return keep, seams
+        aa, gg, bb, ss = a[active], good[active], bad[active], stop[active]
+        doubling = bb < 0
+        cand = np.where(doubling, np.minimum(aa + 2 * (gg - aa), ss), (gg + bb) // 2)
+        settle = (doubling & (gg >= ss)) | (~doubling & (bb - gg <= 1))
+        test = ~settle & (cand > gg)
+        if test.any():
+            idx = active[test]
+            ok = _pair_errors(level, aa[test], cand[test]) <= budget[idx]
+            good[idx[ok]] = cand[test][ok]
+            bad[idx[~ok]] = cand[test][~ok]
+        done = active[settle]
+        end = good[done]
+        keep[end] = True
+        a[done] = end
+        good[done] = np.minimum(end + 1, stop[done])
+        bad[done] = -1
+
+
+def merge(level: Level, keep, stuck) -> np.ndarray:
+    """Drop kept keys while any can go: bottom-up, every other kept key per round.
+
+    Each round tests the kept keys of one parity of rank (so no two tested
+    keys are neighbours) that are not ``stuck``, by evaluating the segment
+    between their kept neighbours.  A key that fails is stuck until a
+    neighbour of it is dropped.
+    """
+    keep = keep.copy()
+    stuck = stuck.copy()
+    ends = np.zeros(len(keep), dtype=bool)
     ends[level.offsets[:-1]] = True
     ends[level.offsets[1:] - 1] = True
     parity = 0
-    while True:
+    idle = 0
+    while idle < 2:
         kept = np.flatnonzero(keep)
         movable = ~ends[kept] & ~stuck[kept]
         if not movable.any():
-            return keep
+            break
         first = np.searchsorted(kept, level.offsets[:-1])  # rank 0 of each track in ``kept``
         rank = np.arange(len(kept)) - first[level.track_of[kept]]
         ci = np.flatnonzero(movable & (rank % 2 == parity))
         parity ^= 1
+        idle = idle + 1 if ci.size == 0 else 0
         if ci.size == 0:
             continue
         a, c, b = kept[ci - 1], kept[ci], kept[ci + 1]
@@ -169,6 +263,7 @@ def search(level: Level) -> np.ndarray:
         stuck[c[~ok]] = True
         stuck[a[ok]] = False  # their segments changed: test them again
         stuck[b[ok]] = False
+    return keep
 
 
 def _reduced_tracks(level: Level, keep) -> list:
