@@ -208,6 +208,12 @@ def greedy(level: Level, chunk: int) -> tuple[np.ndarray, np.ndarray]:
     good = np.minimum(a + 1, stop)      # furthest end known to pass
     bad = np.full(len(a), -1)           # nearest end known to fail (-1: none yet)
     budget = level.budget[level.track_of[start]] if len(start) else np.zeros(0)
+    # first try each whole piece at once: constant and linear pieces settle in one test, and a
+    # method whose long segments fit better than its short ones (an eased curve) is not cut short
+    whole = np.flatnonzero(stop > good)
+    if whole.size:
+        ok = _pair_errors(level, a[whole], stop[whole]) <= budget[whole]
+        good[whole[ok]] = stop[whole[ok]]
     while True:
         active = np.flatnonzero(a < stop)
         if active.size == 0:
