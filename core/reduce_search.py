@@ -37,7 +37,7 @@ __all__ = ["Level", "search", "greedy", "merge", "repair", "POINTS_PER_CALL", "C
 #: Candidate points evaluated per method call, bounding temporaries (~200 B each).
 POINTS_PER_CALL = 1 << 18
 #: Longest piece of a track the greedy search walks on its own (pieces run side by side).
-CHUNK_KEYS = 256
+CHUNK_KEYS = 32
 
 
 @dataclass
@@ -104,9 +104,13 @@ class Level:
         if inner.any():
             d = delta[inner]
             pts = self.below[track[inner], g[inner]]  # (p, k, 3)
-            moved = np.einsum("pij,pkj->pki", d[:, :, :3], pts) + d[:, None, :, 3]
+            x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
+            sq = 0.0
+            for i in range(3):  # written out: several times faster than einsum on these shapes
+                row = d[:, i, 0, None] * x + d[:, i, 1, None] * y + d[:, i, 2, None] * z + d[:, i, 3, None]
+                sq = sq + row * row
             lin = np.sqrt(np.einsum("pij,pij->p", d[:, :, :3], d[:, :, :3]))
-            bound = np.sqrt(np.einsum("pki,pki->pk", moved, moved)) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
+            bound = np.sqrt(sq) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
             err[inner] = np.maximum(err[inner], bound.max(axis=1))
         return err
 
