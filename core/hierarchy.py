@@ -173,3 +173,59 @@ def ball_error(delta, rho) -> np.ndarray:
     cols = delta[..., :3]
     b = delta[..., 3]
     return np.sqrt(np.einsum("...i,...i->...", b, b)) + rho * np.sqrt(np.einsum("...ij,...ij->...", cols, cols))
+
+
+# -- component-major ("SoA") maps: shape (12, P), row 4·i + j holds entry (i, j) of each map. --
+# The reduce search evaluates millions of maps; contiguous rows make every step a plain
+# elementwise pass (several times faster than (P, 3, 4) arrays with strided entries).
+
+
+def soa_from_trs(translation, rotation, scale) -> np.ndarray:
+    """``T · R · S`` of (P, 3), (P, 4) w first (any non-zero length), (P, 3) as a (12, P) array."""
+    w, x, y, z = (np.ascontiguousarray(rotation[:, i]) for i in range(4))
+    sx, sy, sz = (scale[:, i] for i in range(3))
+    k = 2.0 / (w * w + x * x + y * y + z * z)
+    x2, y2, z2 = x * k, y * k, z * k
+    xx, yy, zz, xy, xz, yz = x * x2, y * y2, z * z2, x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    out = np.empty((12, len(w)))
+    np.multiply(1.0 - (yy + zz), sx, out=out[0])
+    np.multiply(xy - wz, sy, out=out[1])
+    np.multiply(xz + wy, sz, out=out[2])
+    out[3] = translation[:, 0]
+    np.multiply(xy + wz, sx, out=out[4])
+    np.multiply(1.0 - (xx + zz), sy, out=out[5])
+    np.multiply(yz - wx, sz, out=out[6])
+    out[7] = translation[:, 1]
+    np.multiply(xz - wy, sx, out=out[8])
+    np.multiply(yz + wx, sy, out=out[9])
+    np.multiply(1.0 - (xx + yy), sz, out=out[10])
+    out[11] = translation[:, 2]
+    return out
+
+
+def soa_from_affine(maps) -> np.ndarray:
+    """(..., 3, 4) maps as a (12, P) array (P = the product of the leading shape)."""
+    return np.ascontiguousarray(np.asarray(maps).reshape(-1, 12).T)
+
+
+def soa_compose(a, b) -> np.ndarray:
+    """``a · b`` of (12, P) maps."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    for i in range(3):
+        ai0, ai1, ai2 = a[4 * i], a[4 * i + 1], a[4 * i + 2]
+        for j in range(4):
+            out[4 * i + j] = ai0 * b[j] + ai1 * b[4 + j] + ai2 * b[8 + j]
+        out[4 * i + 3] += a[4 * i + 3]
+    return out
+
+
+def soa_shell_error(delta, radius: float) -> np.ndarray:
+    """:func:`shell_error` of (12, P) map differences, shape (P,)."""
+    b0, b1, b2 = delta[3], delta[7], delta[11]
+    best = None
+    for j in range(3):
+        c0, c1, c2 = delta[j], delta[4 + j], delta[8 + j]
+        sq = radius * radius * (c0 * c0 + c1 * c1 + c2 * c2) + 2.0 * radius * np.abs(c0 * b0 + c1 * b1 + c2 * b2)
+        best = sq if best is None else np.maximum(best, sq, out=best)
+    return np.sqrt(best + (b0 * b0 + b1 * b1 + b2 * b2))

@@ -25,7 +25,7 @@ import numpy as np
 
 from .compare import check_tolerances
 from .errors import KeybakeError
-from .hierarchy import affine_from_trs, compose, forest, shell_error
+from .hierarchy import affine_from_trs, compose, forest, shell_error, soa_from_affine, soa_shell_error
 from .methods import get_method
 from .model import Animation
 from .reduce_search import Level, repair, search
@@ -187,6 +187,7 @@ def _descendants(local, scale, parent_row) -> dict:
 def _reduce_group(tracks, members, f, budgets, shell, method, reference, method_name):
     grid = _checked_times([tracks[j] for j in members])
     ref, parent_row, below = _reference(tracks, members, f, grid, reference, shell)
+    ref = soa_from_affine(ref)
     world = np.empty_like(ref)
     out = {}
     row_of = {int(j): i for i, j in enumerate(members)}
@@ -195,10 +196,10 @@ def _reduce_group(tracks, members, f, budgets, shell, method, reference, method_
         level = Level.build([tracks[j] for j in level_members], rows, parent_row[rows], budgets[level_members],
                             grid, ref, world, [below.get(int(i)) for i in rows], shell, method)
         keep = search(level)
-        reduced, _ = repair(level, keep, evaluate, method_name)
+        reduced = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr
-    err = shell_error(world - ref, shell)  # (n, G): the re-evaluated result against the reference
+    err = soa_shell_error(world - ref, shell).reshape(len(members), len(grid))  # the re-evaluated result
     figures = {}
     for i, j in enumerate(members):
         worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import KeybakeError
-from .hierarchy import affine_from_trs, compose, shell_error
+from .hierarchy import soa_compose, soa_from_trs, soa_shell_error
 from .methods import Keys, Query
 from .model import track_euler
 from .quaternion import quat_make_continuous
@@ -45,8 +45,9 @@ class Level:
     """The keys of the tracks of one level, concatenated (K keys), and their context.
 
     ``rows`` are the tracks' rows in the group arrays ``ref`` (reference
-    world maps, (n, G, 3, 4)), ``world`` (reduced world maps, filled level by
-    level); ``below`` (level tracks, G, k, 3) descendants' origins in each
+    world maps) and ``world`` (reduced world maps, filled level by level),
+    both (12, n·G) component-major (:func:`~keybake.hierarchy.soa_from_trs`;
+    track row r at grid index g is column r·G + g); ``below`` (level tracks, G, k, 3) descendants' origins in each
     track's frame with ``stretch`` (level tracks, G, k) and ``inner`` (level
     tracks,) marking the tracks that have any (padded by repeating the first);
     ``parent_rows`` the parent's row or -1.  ``grid_index`` (K,) is
@@ -89,27 +90,32 @@ class Level:
                    np.repeat(np.arange(len(tracks)), counts), np.searchsorted(grid, times), grid,
                    ref, world, *_pad(below, len(grid)), shell, method)
 
-    def errors(self, local, track, g) -> np.ndarray:
-        """Budget measure at grid indices ``g`` (P,) of tracks ``track`` (P,) whose local maps are ``local`` (P, 3, 4)."""
+    def world_of(self, local, track, g) -> np.ndarray:
+        """World maps (12, P) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P)."""
         prow = self.parent_rows[track]
-        world = local
         has_parent = prow >= 0
-        if has_parent.any():
-            world = local.copy()
-            world[has_parent] = compose(self.world[prow[has_parent], g[has_parent]], local[has_parent])
-        rows = self.rows[track]
-        delta = world - self.ref[rows, g]
-        err = shell_error(delta, self.shell)
+        if not has_parent.any():
+            return local
+        world = local.copy()
+        idx = prow[has_parent] * len(self.grid) + g[has_parent]
+        world[:, has_parent] = soa_compose(self.world[:, idx], local[:, has_parent])
+        return world
+
+    def errors(self, local, track, g) -> np.ndarray:
+        """Budget measure (P,) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P)."""
+        delta = self.world_of(local, track, g)
+        delta = delta - self.ref[:, self.rows[track] * len(self.grid) + g]
+        err = soa_shell_error(delta, self.shell)
         inner = self.inner[track]
         if inner.any():
-            d = delta[inner]
+            d = delta[:, inner]
             pts = self.below[track[inner], g[inner]]  # (p, k, 3)
             x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
             sq = 0.0
-            for i in range(3):  # written out: several times faster than einsum on these shapes
-                row = d[:, i, 0, None] * x + d[:, i, 1, None] * y + d[:, i, 2, None] * z + d[:, i, 3, None]
+            for i in range(3):
+                row = d[4 * i, :, None] * x + d[4 * i + 1, :, None] * y + d[4 * i + 2, :, None] * z + d[4 * i + 3, :, None]
                 sq = sq + row * row
-            lin = np.sqrt(np.einsum("pij,pij->p", d[:, :, :3], d[:, :, :3]))
+            lin = np.sqrt(sum(d[4 * i + j] ** 2 for i in range(3) for j in range(3)))
             bound = np.sqrt(sq) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
             err[inner] = np.maximum(err[inner], bound.max(axis=1))
         return err
@@ -167,7 +173,7 @@ def _pair_errors_block(level: Level, a, b) -> np.ndarray:
     out_e = np.empty((p, 3)) if level.method.produces_euler else None
     with np.errstate(over="ignore", invalid="ignore"):
         level.method.evaluate(level.method.prepare(keys), query, out_t, out_r, out_s, out_e)
-        err = level.errors(affine_from_trs(out_t, out_r, out_s), track[cand], level.grid_index[key])
+        err = level.errors(soa_from_trs(out_t, out_r, out_s), track[cand], level.grid_index[key])
     err = np.where(np.isfinite(err), err, np.inf)
     return np.maximum.reduceat(err, starts)
 
@@ -175,14 +181,23 @@ def _pair_errors_block(level: Level, a, b) -> np.ndarray:
 def search(level: Level, chunk: int = None) -> np.ndarray:
     """Keys to keep, (K,) bool: :func:`greedy` over chunks, then :func:`merge` across their seams."""
     chunk = CHUNK_KEYS if chunk is None else chunk
-    keep, seams = greedy(level, chunk)
+    # first each whole track as one segment: constant and linear tracks settle in one test, and a
+    # method whose long segments fit better than its short ones (an eased curve) is not cut short
+    first, last = level.offsets[:-1], level.offsets[1:] - 1
+    open_ = np.flatnonzero(last - first > 1)
+    whole = np.zeros(len(first), dtype=bool)
+    if open_.size:
+        whole[open_] = _pair_errors(level, first[open_], last[open_]) <= level.budget[open_]
+    keep, seams = greedy(level, chunk, skip=whole)
     return merge(level, keep, stuck=~seams)
 
 
-def _chunks(level: Level, chunk: int):
-    """Start and end key (global indices) of pieces of at most ``chunk`` intervals of each track."""
+def _chunks(level: Level, chunk: int, skip):
+    """Start and end key (global indices) of pieces of at most ``chunk`` intervals of each track not in ``skip``."""
     starts, ends = [], []
-    for lo, hi in zip(level.offsets[:-1], level.offsets[1:]):
+    for lo, hi, done in zip(level.offsets[:-1], level.offsets[1:], skip):
+        if done:
+            continue
         edges = np.unique(np.r_[np.arange(lo, hi - 1, chunk), hi - 1])
         starts.append(edges[:-1])
         ends.append(edges[1:])
@@ -190,7 +205,7 @@ def _chunks(level: Level, chunk: int):
     return cat(starts).astype(np.intp), cat(ends).astype(np.intp)
 
 
-def greedy(level: Level, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+def greedy(level: Level, chunk: int, skip=None) -> tuple[np.ndarray, np.ndarray]:
     """Furthest-reaching segments: from each kept key, the furthest key the segment may end at.
 
     Every piece of at most ``chunk`` intervals (:func:`_chunks`) advances at
@@ -198,12 +213,13 @@ def greedy(level: Level, chunk: int) -> tuple[np.ndarray, np.ndarray]:
     until a test fails, then bisecting — all pieces' candidates in one
     :func:`_pair_errors` call.  Returns ``keep`` (K,) and ``seams`` (K,), the
     pieces' inner boundaries (kept by construction; :func:`merge` retests them).
+    Tracks marked in ``skip`` (tracks,) keep only their end keys.
     """
     k = len(level.times)
     keep = np.zeros(k, dtype=bool)
     keep[level.offsets[:-1]] = True
     keep[level.offsets[1:] - 1] = True
-    start, stop = _chunks(level, chunk)
+    start, stop = _chunks(level, chunk, np.zeros(len(level.tracks), bool) if skip is None else skip)
     seams = np.zeros(k, dtype=bool)
     seams[start] = True
     seams[level.offsets[:-1]] = False
@@ -212,12 +228,6 @@ def greedy(level: Level, chunk: int) -> tuple[np.ndarray, np.ndarray]:
     good = np.minimum(a + 1, stop)      # furthest end known to pass
     bad = np.full(len(a), -1)           # nearest end known to fail (-1: none yet)
     budget = level.budget[level.track_of[start]] if len(start) else np.zeros(0)
-    # first try each whole piece at once: constant and linear pieces settle in one test, and a
-    # method whose long segments fit better than its short ones (an eased curve) is not cut short
-    whole = np.flatnonzero(stop > good)
-    if whole.size:
-        ok = _pair_errors(level, a[whole], stop[whole]) <= budget[whole]
-        good[whole[ok]] = stop[whole[ok]]
     while True:
         active = np.flatnonzero(a < stop)
         if active.size == 0:
@@ -296,17 +306,16 @@ def _try_single_keys(level: Level, keep) -> None:
     g = len(level.grid)
     for j in np.flatnonzero((counts == 2) & (sizes > 1)):
         lo = level.offsets[j]
-        local = affine_from_trs(level.translation[lo], level.rotation[lo], level.scale[lo])
-        err = level.errors(np.broadcast_to(local, (g, 3, 4)).copy(), np.full(g, j), np.arange(g))
+        local = soa_from_trs(level.translation[lo:lo + 1], level.rotation[lo:lo + 1], level.scale[lo:lo + 1])
+        err = level.errors(np.repeat(local, g, axis=1), np.full(g, j), np.arange(g))
         if np.all(err <= level.budget[j]):
             keep[lo + 1:level.offsets[j + 1]] = False
 
 
-def repair(level: Level, keep, evaluate, method_name) -> tuple[list, np.ndarray]:
+def repair(level: Level, keep, evaluate, method_name) -> list:
     """Re-evaluate the reduced level at every checked time and put keys back until within budget.
 
-    Returns the reduced tracks and their world maps (tracks, G, 3, 4);
-    ``level.world`` rows are filled in.
+    Returns the reduced tracks; their world maps are written into ``level.world``.
 
     Raises
     ------
@@ -321,16 +330,15 @@ def repair(level: Level, keep, evaluate, method_name) -> tuple[list, np.ndarray]
     while True:
         tracks = _reduced_tracks(level, keep)
         t, r, s, _ = evaluate(tracks, level.grid, method=method_name)
-        local = affine_from_trs(t, r, s)  # (n, G, 3, 4)
         n = len(tracks)
-        err = level.errors(local.reshape(n * g, 3, 4), np.repeat(np.arange(n), g), np.tile(grid_idx, n)).reshape(n, g)
+        local = soa_from_trs(t.reshape(-1, 3), r.reshape(-1, 4), s.reshape(-1, 3))  # (12, n·G)
+        track, at = np.repeat(np.arange(n), g), np.tile(grid_idx, n)
+        world = level.world_of(local, track, at)
+        err = level.errors(local, track, at).reshape(n, g)
         bad = ~(err <= level.budget[:, None])
-        world = local.copy()
-        for j in np.flatnonzero(level.parent_rows >= 0):
-            world[j] = compose(level.world[level.parent_rows[j]], local[j])
         if not bad.any():
-            level.world[level.rows] = world
-            return tracks, world
+            level.world[:, (level.rows[:, None] * g + grid_idx).reshape(-1)] = world
+            return tracks
         added = 0
         for j in np.flatnonzero(bad.any(axis=1)):
             lo, hi = level.offsets[j], level.offsets[j + 1]
