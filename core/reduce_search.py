@@ -205,15 +205,21 @@ def _chunks(level: Level, chunk: int, skip):
     return cat(starts).astype(np.intp), cat(ends).astype(np.intp)
 
 
+_UP, _DOWN, _BISECT = 0, 1, 2
+
+
 def greedy(level: Level, chunk: int, skip=None) -> tuple[np.ndarray, np.ndarray]:
     """Furthest-reaching segments: from each kept key, the furthest key the segment may end at.
 
     Every piece of at most ``chunk`` intervals (:func:`_chunks`) advances at
-    once: each round tests one candidate end per piece — doubling the reach
-    until a test fails, then bisecting — all pieces' candidates in one
-    :func:`_pair_errors` call.  Returns ``keep`` (K,) and ``seams`` (K,), the
-    pieces' inner boundaries (kept by construction; :func:`merge` retests them).
-    Tracks marked in ``skip`` (tracks,) keep only their end keys.
+    once; each round tests one candidate end per piece, all pieces'
+    candidates in one :func:`_pair_errors` call.  A segment's first
+    candidate is as long as the piece's previous segment (smooth motion
+    changes slowly); from there the reach gallops up (doubling steps) while
+    tests pass, or down while they fail, then bisects between the furthest
+    pass and the nearest failure.  Returns ``keep`` (K,) and ``seams`` (K,),
+    the pieces' inner boundaries (kept by construction; :func:`merge`
+    retests them).  Tracks marked in ``skip`` (tracks,) keep only their end keys.
     """
     k = len(level.times)
     keep = np.zeros(k, dtype=bool)
@@ -224,30 +230,46 @@ def greedy(level: Level, chunk: int, skip=None) -> tuple[np.ndarray, np.ndarray]
     seams[start] = True
     seams[level.offsets[:-1]] = False
     keep[start] = True
-    a = start.copy()                    # current segment start of each piece
-    good = np.minimum(a + 1, stop)      # furthest end known to pass
-    bad = np.full(len(a), -1)           # nearest end known to fail (-1: none yet)
+    a = start.copy()                              # current segment start of each piece
+    good = np.minimum(a + 1, stop)                # furthest end known to pass (an adjacent key always may)
+    bad = np.full(len(a), -1)                     # nearest end known to fail
+    step = np.ones(len(a), dtype=np.intp)         # gallop step
+    phase = np.zeros(len(a), dtype=np.int8)
     budget = level.budget[level.track_of[start]] if len(start) else np.zeros(0)
     while True:
         active = np.flatnonzero(a < stop)
         if active.size == 0:
             return keep, seams
-        aa, gg, bb, ss = a[active], good[active], bad[active], stop[active]
-        doubling = bb < 0
-        cand = np.where(doubling, np.minimum(aa + 2 * (gg - aa), ss), (gg + bb) // 2)
-        settle = (doubling & (gg >= ss)) | (~doubling & (bb - gg <= 1))
-        test = ~settle & (cand > gg)
+        g, b, st, ph = good[active], bad[active], step[active], phase[active]
+        cand = np.where(ph == _UP, np.minimum(g + st, stop[active]),
+                        np.where(ph == _DOWN, b - st, (g + b) // 2))
+        ph = np.where((ph == _DOWN) & (cand <= g), _BISECT, ph)
+        cand = np.where(ph == _BISECT, (g + b) // 2, cand)
+        settle = ((ph == _UP) & (g >= stop[active])) | ((ph == _BISECT) & (b - g <= 1))
+        test = ~settle
         if test.any():
-            idx = active[test]
-            ok = _pair_errors(level, aa[test], cand[test]) <= budget[idx]
-            good[idx[ok]] = cand[test][ok]
-            bad[idx[~ok]] = cand[test][~ok]
+            idx, c = active[test], cand[test]
+            ok = _pair_errors(level, a[idx], c) <= budget[idx]
+            was = phase[idx]
+            good[idx[ok]] = c[ok]
+            bad[idx[~ok]] = c[~ok]
+            # up: passes double the step, a failure turns down (first test) or to bisection;
+            # down: failures double the step, a pass turns to bisection
+            first = (was == _UP) & (step[idx] > 1) & (good[idx] == a[idx] + 1)
+            step[idx] = np.where(was == _BISECT, step[idx], np.where(ok == (was == _UP), 2 * step[idx],
+                                                                    np.maximum(1, (c - a[idx]) // 8)))
+            phase[idx] = np.where(was == _BISECT, _BISECT,
+                                  np.where(was == _UP, np.where(ok, _UP, np.where(first, _DOWN, _BISECT)),
+                                           np.where(ok, _BISECT, _DOWN)))
         done = active[settle]
         end = good[done]
         keep[end] = True
+        length = end - a[done]
         a[done] = end
         good[done] = np.minimum(end + 1, stop[done])
         bad[done] = -1
+        step[done] = np.maximum(length - 1, 1)   # the next first candidate: as long as this segment
+        phase[done] = _UP
 
 
 def merge(level: Level, keep, stuck) -> np.ndarray:
