@@ -7,7 +7,7 @@ import click
 
 import keybake
 
-from . import convert, diff, inspect, resample, schema
+from . import convert, diff, inspect, reduce, resample, schema
 from .flags import flag_of
 from .registry import RegistryGroup, register_command
 from .session import EXIT_BROKEN_PIPE, EXIT_ERROR, EXIT_INTERRUPTED, fail, silence_stdout
@@ -29,6 +29,7 @@ register_command(resample.command)
 register_command(convert.command)
 register_command(inspect.command)
 register_command(diff.command)
+register_command(reduce.command)
 register_command(schema.command)
 
 

@@ -8,7 +8,10 @@ import click
 import keybake
 from keybake.formats import batch_target
 
+from keybake.reduce import reduce_with_report
+
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
+from .reduce import save_sparse
 from .session import session
 
 SAMPLING = tuple(keybake.RESAMPLE_DEFAULTS)
@@ -40,9 +43,12 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @output_options
 @click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
 @sampling_options
+@click.option("--reduce", "tolerance", type=float, default=None, metavar="D",
+              help="Then keep the fewest keys within D of the bake (keybake reduce, world space, default shell; "
+                   "constant channels written once).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, tolerance, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -58,5 +64,10 @@ def command(inputs, output, out_dir, input_format, output_format, select, **kw):
             s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)
+            baked = keybake.resample(anim, **sampling)
+            if tolerance is None:
+                s.save(baked, dst, output_format=output_format)
+            else:
+                reduced = reduce_with_report(baked, tolerance=tolerance, method=sampling["method"]).animation
+                save_sparse(s, reduced, dst, output_format)
             s.progress(f"keybake: baked {src} -> {dst}")

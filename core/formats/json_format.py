@@ -28,7 +28,7 @@ from ..euler import quat_from_euler
 from ..matrix import trs_from_matrix
 from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle, quat_make_continuous
-from .base import Format
+from .base import Format, Option
 
 __all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema", "schema_text", "FORMAT"]
 
@@ -342,23 +342,38 @@ def _scalar(v) -> bytes:
     return orjson.dumps(float(v) + 0.0 if isinstance(v, float) else v)
 
 
-def _track_pieces(track: Track):
-    """Byte pieces of one track object (joined, they are its text)."""
+#: A channel is constant (``sparse``) when every row is within this of the first,
+#: relative to its magnitude (absolute below 1).
+CONSTANT_TOL = 1e-12
+
+
+def _constant(a) -> bool:
+    return bool(np.all(np.abs(a - a[0]) <= CONSTANT_TOL * np.maximum(1.0, np.abs(a[0]))))
+
+
+def _track_pieces(track: Track, sparse: bool = False):
+    """Byte pieces of one track object (joined, they are its text).
+
+    ``sparse`` writes a channel constant over the track as its first row only
+    (the format broadcasts a single row to every key time).
+    """
     head = [b'"name": ' + orjson.dumps(track.name)]
     if track.joint:
         head.append(b'"joint": ' + orjson.dumps(track.joint))
     if track.parent:
         head.append(b'"parent": ' + orjson.dumps(track.parent))
     out = [b"    {\n      " + b",\n      ".join(head)]
-    for name, pieces in ((b"times", _times(track.times)), (b"translation", _rows(track.translation)),
-                         (b"rotation", _rows(quat_make_continuous(track.rotation))), (b"scale", _rows(track.scale))):
+    channels = {"translation": track.translation, "rotation": quat_make_continuous(track.rotation), "scale": track.scale}
+    if sparse:
+        channels = {k: v[:1] if _constant(v) else v for k, v in channels.items()}
+    for name, pieces in ((b"times", _times(track.times)), *((k.encode(), _rows(v)) for k, v in channels.items())):
         out.append(b',\n      "' + name + b'": ')
         out.extend(pieces)
     out.append(b"\n    }")
     return out
 
 
-def _pieces(animation: Animation):
+def _pieces(animation: Animation, sparse: bool = False):
     """The document as a sequence of byte pieces (bytes or memoryviews)."""
     head = {"format": "keybake", "version": 1,
             "timeCodesPerSecond": animation.time_codes_per_second,
@@ -378,21 +393,26 @@ def _pieces(animation: Animation):
     for i, track in enumerate(animation.tracks):
         if i:
             yield b",\n"
-        yield from _track_pieces(track)
+        yield from _track_pieces(track, sparse)
     yield b"\n  ]\n}\n"
 
 
-def dumps_json(animation: Animation) -> bytes:
-    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline)."""
-    return b"".join(_pieces(animation))
+def dumps_json(animation: Animation, *, sparse: bool = False) -> bytes:
+    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline).
+
+    ``sparse``: a channel constant over a track (within :data:`CONSTANT_TOL`) is one row.
+    """
+    return b"".join(_pieces(animation, sparse))
 
 
-def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None) -> None:
+def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None, sparse: bool = False) -> None:
     with open(tmp_path, "wb") as f:
-        for piece in _pieces(animation):  # streamed: no whole-document copy in memory
+        for piece in _pieces(animation, sparse):  # streamed: no whole-document copy in memory
             f.write(piece)
 
 
-#: The declaration (registered by keybake.formats); JSON takes no reader or writer options.
+#: The declaration (registered by keybake.formats).
 FORMAT = Format(name="json", extensions=(".json",), read=read_json, write=write_json,
-                loads=loads_json, dumps=dumps_json, stdio_extension=".json")
+                loads=loads_json, dumps=dumps_json, stdio_extension=".json",
+                writer_options=(Option("sparse", False, type=bool,
+                                       help="JSON: write a channel constant over a track as one row."),))

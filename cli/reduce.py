@@ -1,0 +1,101 @@
+"""``keybake reduce``: read -> :func:`keybake.reduce.reduce_with_report` -> write (sparse) and report."""
+from __future__ import annotations
+
+import json
+
+import click
+
+import keybake
+from keybake.formats import format_for
+from keybake.methods import METHODS
+from keybake.reduce import REDUCE_DEFAULTS, SPACES, reduce_with_report
+
+from .options import FormatCommand, common_options, input_options, method_option, output_options
+from .session import session
+
+#: The method that plays a source file as the file itself does (registered by the fidelity work).
+SOURCE_METHOD = "source"
+
+report_option = click.option("--report", metavar="FILE|-", help="Write per-track figures (keys in/out, measured "
+                             "max error) as JSON to FILE, or '-' for stdout.")
+
+
+def reduce_options(f):
+    for decorator in reversed((
+        click.option("--tolerance", type=float, default=None, metavar="D",
+                     help="Largest displacement of any virtual vertex, scene units "
+                          "(default 0.1 mm: 1e-4 / metersPerUnit)."),
+        click.option("--shell", type=float, default=None, metavar="R",
+                     help="Virtual vertices at ±R on each local axis (default 3 cm: 0.03 / metersPerUnit)."),
+        method_option("How the result is played between its keys", REDUCE_DEFAULTS["method"]),
+        click.option("--space", type=click.Choice(SPACES), default=REDUCE_DEFAULTS["space"], show_default=True,
+                     help="Measure through the parents (world) or in each parent's frame (local)."),
+        report_option,
+    )):
+        f = decorator(f)
+    return f
+
+
+def reference_for(animation) -> str | None:
+    """The input's own evaluation when its reader gave one (USD, glTF) and the method for it is registered."""
+    if SOURCE_METHOD in METHODS and any(t.origin is not None for t in animation.tracks):
+        return SOURCE_METHOD
+    return None
+
+
+def save_sparse(s, animation, path, output_format) -> None:
+    """Save with the output format's ``sparse`` writer option on unless the user set it."""
+    options = s.given("output")
+    fmt = format_for(None if path == "-" else path, output_format, role="output")
+    if any(o.name == "sparse" for o in fmt.options("output")):
+        options.setdefault("sparse", True)
+    keybake.save(animation, path, format=output_format, **options)
+
+
+def write_report(path, reduction, *, source: str) -> None:
+    doc = {"input": source, **reduction.as_dict()}
+    text = json.dumps(doc, indent=2) + "\n"
+    if path == "-":
+        click.echo(text, nl=False)
+        return
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+
+
+def check_report(report, output) -> None:
+    if report == "-" and output == "-":
+        raise click.UsageError("--report - and -o - would both write to stdout; expected a file for one of them")
+
+
+@click.command("reduce", cls=FormatCommand, roles=("input", "output"))
+@click.argument("input_path", metavar="INPUT")
+@output_options
+@reduce_options
+@input_options
+@common_options
+def command(input_path, output, input_format, output_format, select, tolerance, shell, method, space, report, **kw):
+    """Keep the fewest keys that stay within --tolerance of INPUT, measured in world space.
+
+    The error is the displacement of virtual vertices (±R on each local axis
+    of every track) through the hierarchy, at every key time and the
+    midpoints between them; it is re-measured after reducing, and the report
+    gives the figures. Constant channels are written once (--sparse).
+
+    \b
+    Examples:
+      keybake reduce walk.usda -o walk_reduced.usda --tolerance 0.01 --report -
+      keybake reduce baked.json -o small.json --tolerance 0.05 --method screw
+    """
+    with session(**kw) as s:
+        if not output:
+            raise click.UsageError("missing -o/--output (use '-' for stdout)")
+        check_report(report, output)
+        s.check_output(output, output_format=output_format)
+        anim = s.load(input_path, input_format=input_format, select=select)
+        rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,
+                                 reference=reference_for(anim))
+        save_sparse(s, rep.animation, output, output_format)
+        if report:
+            write_report(report, rep, source=input_path)
+        s.progress(f"keybake: reduced {input_path} -> {output}: {rep.keys_in} -> {rep.keys_out} keys, "
+                   f"max error {rep.max_error:.6g}")
