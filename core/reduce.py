@@ -237,6 +237,51 @@ def measure_errors(original: Animation, result: Animation, *, shell: float, meth
     return out
 
 
+def _subset(track, times):
+    idx = np.flatnonzero(np.isin(track.times, times))
+    if idx.size == track.key_count:
+        return track
+    euler = None if track.euler is None else track.euler[idx]
+    return track.with_keys(track.times[idx], track.translation[idx], track.rotation[idx], track.scale[idx], euler=euler)
+
+
+def _share_joint_times(original, result, figures, tolerance, **measure):
+    """Joints of one SkelAnimation keep the same key times (USD stores them as one array per time).
+
+    Each joint gets the union of the group's kept times; the result is then
+    measured again from scratch, and the original keys around any time beyond
+    the tolerance are put back for the whole group, until none is.
+    """
+    groups = {}
+    for j, tr in enumerate(original.tracks):
+        if tr.joint is not None:
+            groups.setdefault(tr.name, []).append(j)
+    groups = [g for g in groups.values() if len(g) > 1]
+    if not groups:
+        return result, figures
+    shared = [np.unique(np.concatenate([result.tracks[j].times for j in g])) for g in groups]
+    while True:
+        tracks = list(result.tracks)
+        for g, times in zip(groups, shared):
+            for j in g:
+                tracks[j] = _subset(original.tracks[j], times)
+        result = result.replace(tracks=tuple(tracks))
+        figures = dict(enumerate(measure_errors(original, result, **measure)))
+        grown = False
+        for i, g in enumerate(groups):
+            for j in g:
+                err, at = figures[j]
+                if err <= tolerance:
+                    continue
+                times = original.tracks[j].times
+                k = int(np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 1))
+                extra = times[[k, min(k + 1, len(times) - 1)]]
+                grown |= not np.isin(extra, shared[i]).all()
+                shared[i] = np.union1d(shared[i], extra)
+        if not grown:
+            return result, figures
+
+
 def reduce_with_report(animation: Animation, tolerance=None, shell=None, method="slerp", space="world",
                        reference=None) -> Reduction:
     """:func:`reduce`, returning the result with per-track figures (:class:`Reduction`)."""
@@ -261,6 +306,9 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
         figures.update(figs)
         checked = max(checked, n_checked)
     result = animation.replace(tracks=tuple(reduced[j] for j in range(len(tracks))))
+    result, figures = _share_joint_times(animation, result, figures, tolerance, shell=shell, method=method_name,
+                                         space=space, reference=reference)
+    reduced = dict(enumerate(result.tracks))
     rows = []
     for j, tr in enumerate(tracks):
         err, at = figures[j]

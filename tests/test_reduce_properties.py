@@ -231,3 +231,27 @@ def test_a_parent_cycle_is_an_error():
     b = keybake.Track(name="/b", times=[0.0, 1.0], parent="/a")
     with pytest.raises(keybake.KeybakeError, match="cycle"):
         keybake.reduce(keybake.Animation(tracks=[a, b]), tolerance=0.1, shell=1.0)
+
+
+def test_joints_of_one_skel_animation_share_their_key_times():
+    times = np.arange(40.0)
+    bend = Rotation.from_rotvec(np.outer(0.5 * np.sin(times / 8.0), [0, 0, 1])).as_quat()[:, [3, 0, 1, 2]]
+    tracks = [keybake.Track(name="/Anim", joint="hips", times=times, rotation=bend),
+              keybake.Track(name="/Anim", joint="hips/knee", times=times, translation=[0, -40.0, 0],
+                            rotation=bend[::-1].copy()),
+              keybake.Track(name="/Anim", joint="hips/knee/foot", times=times, translation=[0, -40.0, 0])]
+    anim = keybake.Animation(tracks=tracks)
+    rep = reduce_with_report(anim, tolerance=0.5, shell=1.0)
+    out = rep.animation.tracks
+    assert out[0].key_count < 40
+    np.testing.assert_array_equal(out[0].times, out[1].times)
+    np.testing.assert_array_equal(out[0].times, out[2].times)
+    # joints take their parents from the joint path: the oracle composes the same chain by name
+    named = [tr.with_keys(tr.times, tr.translation, tr.rotation, tr.scale) for tr in anim.tracks]
+    chain = keybake.Animation(tracks=[
+        keybake.Track(name=t.joint, times=t.times, translation=t.translation, rotation=t.rotation,
+                      parent=t.joint.rsplit("/", 1)[0] if "/" in t.joint else None) for t in named])
+    result = keybake.Animation(tracks=[
+        keybake.Track(name=t.joint, times=t.times, translation=t.translation, rotation=t.rotation,
+                      parent=t.joint.rsplit("/", 1)[0] if "/" in t.joint else None) for t in out])
+    assert max(oracle_errors(chain, result, 1.0, "slerp").values()) <= 0.5
