@@ -199,7 +199,8 @@ def test_its_reader_option_for_another_format_is_refused(toy, arm):
 
 @pytest.mark.parametrize("args, line", [
     (["resample"], "keybake: error: resample: Missing argument 'INPUT...'. (see keybake resample --help)"),
-    (["convert", "a.json", "--fsp", "1"], "keybake: error: convert: No such option '--fsp'. (see keybake convert --help)"),
+    (["convert", "a.json", "--no-such-flag", "1"],
+     "keybake: error: convert: No such option '--no-such-flag'. (see keybake convert --help)"),
     (["resample", "a.json", "b.json", "-o", "x.json"],
      "keybake: error: resample: expected one INPUT with -o, got 2 (use --out-dir for a batch) (see keybake resample --help)"),
     (["diff", "a.json", "b.json", "--rot-tol", "x"],
