@@ -1,0 +1,63 @@
+"""``keybake reduce`` on USD: OpenUSD's own world transforms of the input and the output stay within D.
+
+The oracle opens both stages with pxr and asks ``ComputeLocalToWorldTransform``
+at every key time of the input and the midpoints, then moves the six shell
+points with those matrices (row-vector, as USD stores them).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pxr = pytest.importorskip("pxr")
+from pxr import Usd, UsdGeom  # noqa: E402
+
+FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures", "usd")
+KEYBAKE = [sys.executable, "-m", "keybake"]
+
+
+def _world(path, prim_paths, times):
+    stage = Usd.Stage.Open(path)
+    out = {}
+    for p in prim_paths:
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath(p))
+        out[p] = np.array([np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(t))) for t in times])
+    return out
+
+
+def _animated_prims(path):
+    stage = Usd.Stage.Open(path)
+    return [str(p.GetPath()) for p in stage.Traverse()
+            if p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying()]
+
+
+@pytest.mark.parametrize("fixture", ["trs.usda", "nested.usda"])
+def test_reduced_usd_plays_within_the_tolerance_in_openusd(tmp_path, fixture):
+    baked, reduced = str(tmp_path / "baked.usda"), str(tmp_path / "reduced.usda")
+    r = subprocess.run([*KEYBAKE, "resample", os.path.join(FIXTURES, fixture), "-o", baked, "--fps", "96"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    tol, shell = 0.01, 3.0
+    r = subprocess.run([*KEYBAKE, "reduce", baked, "-o", reduced, "--tolerance", str(tol), "--shell", str(shell)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    prims = _animated_prims(baked)
+    assert prims
+    stage = Usd.Stage.Open(baked)
+    times = np.array(sorted({t for p in prims for op in UsdGeom.Xformable(stage.GetPrimAtPath(p)).GetOrderedXformOps()
+                             for t in op.GetTimeSamples()}))
+    times = np.union1d(times, 0.5 * (times[1:] + times[:-1]))
+    a, b = _world(baked, prims, times), _world(reduced, prims, times)
+    pts = np.concatenate([np.eye(3), -np.eye(3)]) * shell
+    hom = np.concatenate([pts, np.ones((6, 1))], axis=1)  # row vectors: p' = p · M
+    for p in prims:
+        moved = hom @ a[p] - hom @ b[p]  # (m, 6, 4)
+        assert np.linalg.norm(moved[..., :3], axis=-1).max() <= tol * (1 + 1e-6), p
+    stage_b = Usd.Stage.Open(reduced)
+    samples = [len(op.GetTimeSamples()) for p in prims
+               for op in UsdGeom.Xformable(stage_b.GetPrimAtPath(p)).GetOrderedXformOps()]
+    assert max(samples) < len(times) // 2  # far fewer samples than the 96 fps bake
