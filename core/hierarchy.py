@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import KeybakeError
 
-__all__ = ["Forest", "forest", "affine_from_trs", "compose", "shell_error", "ball_error"]
+__all__ = ["Forest", "forest", "affine_from_trs", "compose", "shell_error", "soa_from_trs", "soa_from_affine",
+           "soa_compose", "soa_shell_error"]
 
 
 @dataclass(frozen=True)
@@ -162,17 +163,6 @@ def shell_error(delta, radius: float) -> np.ndarray:
     cb = np.abs(np.einsum("...ij,...i->...j", cols, b))
     sq = radius * radius * c2 + 2.0 * radius * cb
     return np.sqrt(np.max(sq, axis=-1) + b2)
-
-
-def ball_error(delta, rho) -> np.ndarray:
-    """An upper bound of ``|Δ p|`` over every point ``|p| <= rho``: ``|b| + rho ‖A‖_F``, shape (...,).
-
-    ``|A p + b| <= |b| + ‖A‖₂ |p|`` and the spectral norm is at most the
-    Frobenius norm.
-    """
-    cols = delta[..., :3]
-    b = delta[..., 3]
-    return np.sqrt(np.einsum("...i,...i->...", b, b)) + rho * np.sqrt(np.einsum("...ij,...ij->...", cols, cols))
 
 
 # -- component-major ("SoA") maps: shape (12, P), row 4·i + j holds entry (i, j) of each map. --

@@ -6,7 +6,6 @@ oracle of test_reduce_properties (scipy evaluation, 4×4 composition).
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
