@@ -101,9 +101,12 @@ class Level:
         world[:, has_parent] = soa_compose(self.world[:, idx], local[:, has_parent])
         return world
 
-    def errors(self, local, track, g) -> np.ndarray:
-        """Budget measure (P,) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P)."""
-        delta = self.world_of(local, track, g)
+    def errors(self, local, track, g, world=None) -> np.ndarray:
+        """Budget measure (P,) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P).
+
+        ``world``: the world maps of ``local`` when the caller has them already.
+        """
+        delta = self.world_of(local, track, g) if world is None else world
         delta = delta - self.ref[:, self.rows[track] * len(self.grid) + g]
         err = soa_shell_error(delta, self.shell)
         inner = self.inner[track]
@@ -356,7 +359,7 @@ def repair(level: Level, keep, evaluate, method_name) -> list:
         local = soa_from_trs(t.reshape(-1, 3), r.reshape(-1, 4), s.reshape(-1, 3))  # (12, n·G)
         track, at = np.repeat(np.arange(n), g), np.tile(grid_idx, n)
         world = level.world_of(local, track, at)
-        err = level.errors(local, track, at).reshape(n, g)
+        err = level.errors(local, track, at, world=world).reshape(n, g)
         bad = ~(err <= level.budget[:, None])
         if not bad.any():
             level.world[:, (level.rows[:, None] * g + grid_idx).reshape(-1)] = world
