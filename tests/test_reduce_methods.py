@@ -123,3 +123,64 @@ def test_a_tolerance_no_key_set_can_meet_is_an_error_naming_track_and_time():
     with pytest.raises(keybake.KeybakeError) as e:
         keybake.reduce(anim, tolerance=1e-9, shell=1.0, method="step", reference="slerp")
     assert e.value.param == "tolerance" and e.value.track == "/eased" and e.value.time is not None
+
+
+class CatmullRom(Method):
+    """Uniform Catmull-Rom translation through the neighbouring keys (clamped at a track's ends), slerp rotation.
+
+    Its segments depend on the keys around them, so the reduce search's
+    two-key tests are only a guess and the re-evaluation must repair it.
+    """
+
+    name = "test-catmull-rom"
+    summary = "Catmull-Rom translation, slerp rotation"
+    continuity = 1
+
+    def prepare(self, keys):
+        return keys
+
+    def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
+        out_t[...] = _catmull_rom(keys.translation, query.i0, query.i1, np.maximum(query.i0 - 1, query.first),
+                                  np.minimum(query.i1 + 1, query.last), query.u)
+        out_s[...] = lerp_keys(keys.scale, query)
+        out_r[...] = quat_slerp(keys.rotation[query.i0], keys.rotation[query.i1], query.u)
+
+
+def _catmull_rom(p, i0, i1, im, ip, u):
+    u = np.asarray(u, dtype=np.float64)[:, None]
+    p0, p1, p2, p3 = p[im], p[i0], p[i1], p[ip]
+    return 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2 + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
+
+
+def _catmull_rom_track(track, times):
+    """The same curve evaluated directly from a track's keys (no keybake plumbing), held outside its keys."""
+    t = np.clip(times, track.times[0], track.times[-1])
+    n = track.key_count
+    if n == 1:
+        return np.repeat(track.translation, len(t), axis=0)
+    i0 = np.clip(np.searchsorted(track.times, t, side="right") - 1, 0, n - 2)
+    u = (t - track.times[i0]) / (track.times[i0 + 1] - track.times[i0])
+    return _catmull_rom(track.translation, i0, i0 + 1, np.maximum(i0 - 1, 0), np.minimum(i0 + 2, n - 1), u)
+
+
+@pytest.fixture(scope="module")
+def catmull_rom():
+    method = keybake.register_method(CatmullRom())  # registered once for the module, removed after
+    yield method
+    METHODS.pop(method.name, None)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(3, 60), freq=st.floats(0.2, 3.0), tol=st.floats(1e-3, 0.3))
+def test_a_method_that_reads_neighbouring_keys_is_repaired_to_the_bound(catmull_rom, n, freq, tol):
+    times = np.arange(float(n))
+    x = times / n
+    track = keybake.Track(name="/cr", times=times,
+                          translation=np.c_[np.sin(2 * np.pi * freq * x), x ** 2, np.cos(3 * x)] * 10)
+    anim = keybake.Animation(tracks=[track])
+    rep = reduce_with_report(anim, tolerance=tol, shell=1.0, method=catmull_rom.name)
+    check = _checked(anim)
+    # translation only (rotation and scale are constant): every shell point moves by the translation error
+    err = np.linalg.norm(_catmull_rom_track(track, check) - _catmull_rom_track(rep.animation.tracks[0], check), axis=1)
+    assert err.max() <= tol * (1 + 1e-9)
+    assert rep.max_error == pytest.approx(err.max(), rel=1e-6, abs=1e-12)
