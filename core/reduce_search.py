@@ -138,8 +138,18 @@ def _pad(below, g):
     return pts, st, inner
 
 
-def _pair_errors(level: Level, a, b) -> np.ndarray:
-    """Largest error of each two-key segment a[i] -> b[i] (global key indices) at the key times between them."""
+def _pair_errors(level: Level, a, b, before=None, after=None) -> np.ndarray:
+    """Largest error of each segment a[i] -> b[i] (global key indices) at the original key times between them.
+
+    Each segment is evaluated as a small track of its two keys plus the kept
+    key ``before`` a and the key ``after`` b (default: the original
+    neighbours; -1 for none), so a method that reads neighbouring keys (a
+    spline) sees about the curve it will play; a method that does not is
+    unaffected by them.
+    """
+    first, last = level.offsets[level.track_of[a]], level.offsets[level.track_of[a] + 1] - 1
+    before = np.where(a > first, a - 1, -1) if before is None else before
+    after = np.where(b < last, b + 1, -1) if after is None else after
     out = np.empty(len(a))
     counts = b - a + 1
     ends = np.cumsum(counts)
@@ -147,30 +157,47 @@ def _pair_errors(level: Level, a, b) -> np.ndarray:
     while lo < len(a):
         hi = int(np.searchsorted(ends, (ends[lo - 1] if lo else 0) + POINTS_PER_CALL, side="right"))
         hi = max(hi, lo + 1)
-        out[lo:hi] = _pair_errors_block(level, a[lo:hi], b[lo:hi])
+        out[lo:hi] = _pair_errors_block(level, a[lo:hi], b[lo:hi], before[lo:hi], after[lo:hi])
         lo = hi
     return out
 
 
-def _pair_errors_block(level: Level, a, b) -> np.ndarray:
+def _windows(level: Level, a, b, before, after):
+    """Global key indices of each candidate's small track [before?, a, b, after?], its offsets and a/b slots."""
+    has_before, has_after = before >= 0, after >= 0
+    counts = 2 + has_before + has_after
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+    slot_a = offsets[:-1] + has_before
+    idx = np.empty(int(offsets[-1]), dtype=np.intp)
+    idx[offsets[:-1][has_before]] = before[has_before]
+    idx[slot_a] = a
+    idx[slot_a + 1] = b
+    idx[slot_a[has_after] + 2] = after[has_after]
+    return idx, offsets, slot_a
+
+
+def _pair_errors_block(level: Level, a, b, before, after) -> np.ndarray:
     s = len(a)
     counts = b - a + 1
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     cand = np.repeat(np.arange(s), counts)
     key = np.arange(int(counts.sum())) - np.repeat(starts, counts) + np.repeat(a, counts)
-    ab = np.stack([a, b], axis=1).reshape(-1)
-    rot = level.rotation[ab].reshape(s, 2, 4).copy()
-    flip = np.einsum("ij,ij->i", rot[:, 0], rot[:, 1]) < 0
-    rot[flip, 1] *= -1.0  # the reduced track is made sign-continuous between its kept keys
+    idx, offsets, slot_a = _windows(level, a, b, before, after)
+    rot = level.rotation[idx]
+    for k in range(1, 4):  # the reduced track is made sign-continuous between its kept keys
+        at = offsets[:-1] + k
+        at = at[at < offsets[1:]]
+        flip = np.einsum("ij,ij->i", rot[at], rot[at - 1]) < 0
+        rot[at[flip]] *= -1.0
     t0, t1 = level.times[a], level.times[b]
     tk = level.times[key]
     u = np.clip((tk - t0[cand]) / (t1 - t0)[cand], 0.0, 1.0)
     track = level.track_of[a]
-    keys = Keys(times=level.times[ab], translation=level.translation[ab], rotation=rot.reshape(-1, 4),
-                scale=level.scale[ab], euler=level.euler[ab], order=level.order[ab],
-                offsets=np.arange(0, 2 * s + 1, 2, dtype=np.intp), tracks=tuple(level.tracks[j] for j in track))
-    i0 = 2 * cand
-    query = Query(i0=i0, i1=i0 + 1, u=u, first=i0, last=i0 + 1, t=tk, track=cand)
+    keys = Keys(times=level.times[idx], translation=level.translation[idx], rotation=rot,
+                scale=level.scale[idx], euler=level.euler[idx], order=level.order[idx],
+                offsets=offsets, tracks=tuple(level.tracks[j] for j in track))
+    i0 = slot_a[cand]
+    query = Query(i0=i0, i1=i0 + 1, u=u, first=offsets[:-1][cand], last=offsets[1:][cand] - 1, t=tk, track=cand)
     p = len(u)
     out_t, out_r, out_s = np.empty((p, 3)), np.empty((p, 4)), np.empty((p, 3))
     out_e = np.empty((p, 3)) if level.method.produces_euler else None
@@ -303,7 +330,11 @@ def merge(level: Level, keep, stuck) -> np.ndarray:
         if ci.size == 0:
             continue
         a, c, b = kept[ci - 1], kept[ci], kept[ci + 1]
-        ok = _pair_errors(level, a, b) <= level.budget[level.track_of[c]]
+        trk = level.track_of[c]
+        before = np.where(rank[ci] >= 2, kept[np.maximum(ci - 2, 0)], -1)
+        nxt = kept[np.minimum(ci + 2, len(kept) - 1)]
+        after = np.where((ci + 2 < len(kept)) & (level.track_of[nxt] == trk), nxt, -1)
+        ok = _pair_errors(level, a, b, before, after) <= level.budget[trk]
         keep[c[ok]] = False
         stuck[c[~ok]] = True
         stuck[a[ok]] = False  # their segments changed: test them again
@@ -371,6 +402,11 @@ def repair(level: Level, keep, evaluate, method_name) -> list:
             at = level.grid[bad[j]]
             i = np.clip(np.searchsorted(times, at, side="right") - 1, 0, hi - lo - 1)
             put = np.unique(np.concatenate([i, np.minimum(i + 1, hi - lo - 1)])) + lo
+            if keep[put].all():  # a method reading further keys (a spline): the nearest dropped ones
+                dropped = np.flatnonzero(~keep[lo:hi])
+                left = np.searchsorted(dropped, i) - 1
+                right = np.searchsorted(dropped, i + 1, side="right")
+                put = np.concatenate([dropped[left[left >= 0]], dropped[right[right < len(dropped)]]]) + lo
             added += int((~keep[put]).sum())
             keep[put] = True
         if added == 0:
