@@ -7,8 +7,8 @@ import click
 
 import keybake
 from keybake.formats import batch_target
-
 from keybake.reduce import reduce_with_report
+from keybake.world import SPACES, check_world_output
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
 from .reduce import save_sparse
@@ -43,12 +43,14 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @output_options
 @click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
 @sampling_options
+@click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
+              help="local: each track's own transform; world: composed through every ancestor (JSON output).")
 @click.option("--reduce", "tolerance", type=float, default=None, metavar="D",
               help="Then keep the fewest keys within D of the bake (keybake reduce, world space, default shell; "
                    "constant channels written once).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, tolerance, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, space, tolerance, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -62,9 +64,12 @@ def command(inputs, output, out_dir, input_format, output_format, select, tolera
         pairs = targets(inputs, output, out_dir, input_format, output_format)
         for _, dst in pairs:
             s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
+            if space == "world":
+                check_world_output(dst, output_format)
+        bake = keybake.world if space == "world" else keybake.resample
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
-            baked = keybake.resample(anim, **sampling)
+            baked = bake(anim, **sampling)
             if tolerance is None:
                 s.save(baked, dst, output_format=output_format)
             else:
