@@ -143,12 +143,44 @@ def _checked_times(tracks) -> np.ndarray:
     return np.union1d(t, 0.5 * (t[:-1] + t[1:]))
 
 
-def _reference(tracks, members, f, grid, reference, shell):
+def _offsets(animation: Animation, members, grid, world: bool) -> dict:
+    """row -> (G, 3, 4): the static or animated prims between a USD track and its parent track (or the
+    stage root) that are not tracks themselves, as OpenUSD composes them (:mod:`keybake.world`)."""
+    if not world:
+        return {}
+    from . import world as _  # noqa: F401  (the module, not the function exported as keybake.world)
+    import sys
+
+    world_module = sys.modules["keybake.world"]
+    stage = world_module._usd_source(animation)
+    if stage is None:
+        return {}
+    names = {t.name for t in animation.tracks if t.joint is None}
+    out = {}
+    for i, j in enumerate(members):
+        track = animation.tracks[j]
+        if track.joint is not None:
+            continue  # joint space
+        _, chain = world_module._usd_chain(stage, track.name, names, grid)
+        if not np.allclose(chain, np.eye(4), rtol=0, atol=0):
+            out[i] = np.ascontiguousarray(chain[:, :3, :])
+    return out
+
+
+def _reference(tracks, members, f, grid, reference, shell, offsets=None):
     """Reference world maps (n, G, 3, 4) of a group (rows = ``members``), their parent rows, and
-    each inner track's descendants: origins in its frame (G, k, 3) and the chain's stretch (G, k)."""
+    each inner track's descendants: origins in its frame (G, k, 3) and the chain's stretch (G, k).
+
+    ``offsets`` (row -> (G, 3, 4)) are applied before each track's local map (the prims between it and its
+    parent track)."""
     group = [tracks[j] for j in members]
     t, r, s, _ = evaluate(group, grid, method=reference)
     local = affine_from_trs(t, r, s)
+    for i, c in (offsets or {}).items():
+        local[i] = compose(c, local[i])
+    s = np.abs(s).max(axis=-1, keepdims=True) * np.ones_like(s)
+    for i, c in (offsets or {}).items():  # the offset's own stretch
+        s[i] *= np.linalg.norm(c[:, :, :3], axis=(1, 2), ord=2)[:, None]
     row = {int(j): i for i, j in enumerate(members)}
     parent_row = np.array([row.get(int(f.parent[j]), -1) for j in members], dtype=np.intp)
     world = local.copy()
@@ -184,22 +216,25 @@ def _descendants(local, scale, parent_row) -> dict:
     return below
 
 
-def _reduce_group(tracks, members, f, budgets, shell, method, reference, method_name):
+def _reduce_group(animation, members, f, budgets, shell, method, reference, method_name, world):
+    tracks = animation.tracks
     grid = _checked_times([tracks[j] for j in members])
-    ref, parent_row, below = _reference(tracks, members, f, grid, reference, shell)
+    offsets = _offsets(animation, members, grid, world)
+    ref, parent_row, below = _reference(tracks, members, f, grid, reference, shell, offsets)
     ref = soa_from_affine(ref)
-    world = np.empty_like(ref)
+    world_maps = np.empty_like(ref)
     out = {}
     row_of = {int(j): i for i, j in enumerate(members)}
     for level_members in f.levels(members):
         rows = np.array([row_of[int(j)] for j in level_members], dtype=np.intp)
         level = Level.build([tracks[j] for j in level_members], rows, parent_row[rows], budgets[level_members],
-                            grid, ref, world, [below.get(int(i)) for i in rows], shell, method)
+                            grid, ref, world_maps, [below.get(int(i)) for i in rows], shell, method,
+                            [offsets.get(int(i)) for i in rows])
         keep = search(level)
         reduced = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr
-    err = soa_shell_error(world - ref, shell).reshape(len(members), len(grid))  # the re-evaluated result
+    err = soa_shell_error(world_maps - ref, shell).reshape(len(members), len(grid))  # the re-evaluated result
     figures = {}
     for i, j in enumerate(members):
         worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
@@ -228,8 +263,9 @@ def measure_errors(original: Animation, result: Animation, *, shell: float, meth
     out = [None] * len(original.tracks)
     for members in _groups(original.tracks, f):
         grid = _checked_times([original.tracks[j] for j in members])
-        ref = _reference(original.tracks, members, f, grid, reference, shell)[0]
-        got = _reference(result.tracks, members, f, grid, method, shell)[0]
+        offsets = _offsets(original, members, grid, space == "world")
+        ref = _reference(original.tracks, members, f, grid, reference, shell, offsets)[0]
+        got = _reference(result.tracks, members, f, grid, method, shell, offsets)[0]
         err = shell_error(got - ref, shell)
         for i, j in enumerate(members):
             worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
@@ -301,7 +337,8 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
     budgets = _budgets(f, tolerance)
     reduced, figures, checked = {}, {}, 0
     for members in _groups(tracks, f):
-        out, figs, n_checked = _reduce_group(tracks, members, f, budgets, shell, meth, reference, method_name)
+        out, figs, n_checked = _reduce_group(animation, members, f, budgets, shell, meth, reference, method_name,
+                                             space == "world")
         reduced.update(out)
         figures.update(figs)
         checked = max(checked, n_checked)

@@ -75,9 +75,12 @@ class Level:
     inner: np.ndarray
     shell: float
     method: object
+    offset: np.ndarray = None
+    has_offset: np.ndarray = None
 
     @classmethod
-    def build(cls, tracks, rows, parent_rows, budget, grid, ref, world, below, shell, method) -> "Level":
+    def build(cls, tracks, rows, parent_rows, budget, grid, ref, world, below, shell, method,
+              offsets=None) -> "Level":
         counts = [t.key_count for t in tracks]
         cat = lambda arrays: np.concatenate(arrays)  # noqa: E731
         eulers = [track_euler(t) for t in tracks] if method.needs_euler else [(np.zeros((c, 3)), "XYZ") for c in counts]
@@ -88,10 +91,18 @@ class Level:
                    cat([t.scale for t in tracks]), cat([e for e, _ in eulers]),
                    np.repeat(np.array([o for _, o in eulers], dtype=object), counts),
                    np.repeat(np.arange(len(tracks)), counts), np.searchsorted(grid, times), grid,
-                   ref, world, *_pad(below, len(grid)), shell, method)
+                   ref, world, *_pad(below, len(grid)), shell, method, *_offsets_soa(offsets, len(tracks), len(grid)))
 
     def world_of(self, local, track, g) -> np.ndarray:
-        """World maps (12, P) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P)."""
+        """World maps (12, P) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P).
+
+        A track's ``offset`` (the USD prims between it and its parent track) applies before its parent.
+        """
+        if self.offset is not None:
+            moved = self.has_offset[track]
+            if moved.any():
+                local = local.copy()
+                local[:, moved] = soa_compose(self.offset[:, track[moved] * len(self.grid) + g[moved]], local[:, moved])
         prow = self.parent_rows[track]
         has_parent = prow >= 0
         if not has_parent.any():
@@ -122,6 +133,18 @@ class Level:
             bound = np.sqrt(sq) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
             err[inner] = np.maximum(err[inner], bound.max(axis=1))
         return err
+
+
+def _offsets_soa(offsets, n, g):
+    """Per-track (G, 3, 4) offsets (or None) as one (12, n·G) array and a mask, or (None, None) if there are none."""
+    if not offsets or all(o is None for o in offsets):
+        return None, None
+    out = np.empty((12, n * g))
+    has = np.array([o is not None for o in offsets], dtype=bool)
+    for j, o in enumerate(offsets):
+        if o is not None:
+            out[:, j * g:(j + 1) * g] = o.reshape(g, 12).T
+    return out, has
 
 
 def _pad(below, g):

@@ -35,10 +35,29 @@ def _animated_prims(path):
             if p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying()]
 
 
-@pytest.mark.parametrize("fixture", ["trs.usda", "nested.usda"])
+def _scaled_stage(path):
+    """A static, scaled and turned /World (not a track) holding an animated /World/Arm (#278's root scale)."""
+    from pxr import Gf
+
+    stage = Usd.Stage.CreateNew(path)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    world.AddScaleOp().Set(Gf.Vec3f(100, 100, 100))
+    world.AddRotateZOp().Set(30.0)
+    arm = UsdGeom.Xform.Define(stage, "/World/Arm")
+    tr, rot = arm.AddTranslateOp(), arm.AddRotateXYZOp()
+    for t in range(49):  # smooth motion, keyed every frame: reducing it leaves a real error
+        x, ang = 2.0 * np.sin(t / 7.0), 60.0 * np.sin(t / 11.0)
+        tr.Set(Gf.Vec3d(x, 0.5 * x, 0), float(t))
+        rot.Set(Gf.Vec3f(ang, 0.5 * ang, 0), float(t))
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.mark.parametrize("fixture", ["trs.usda", "nested.usda", "scaled"])
 def test_reduced_usd_plays_within_the_tolerance_in_openusd(tmp_path, fixture):
     baked, reduced = str(tmp_path / "baked.usda"), str(tmp_path / "reduced.usda")
-    r = subprocess.run([*KEYBAKE, "resample", os.path.join(FIXTURES, fixture), "-o", baked, "--fps", "96"],
+    source = _scaled_stage(str(tmp_path / "scaled.usda")) if fixture == "scaled" else os.path.join(FIXTURES, fixture)
+    r = subprocess.run([*KEYBAKE, "resample", source, "-o", baked, "--fps", "96"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     tol, shell = 0.01, 3.0
