@@ -21,6 +21,10 @@ Cases (deterministic, seeded numpy data):
   stores: per track and channel, 1 for a channel constant over the result
   (sparse writers) else its key count; glTF-Transform's per-channel counts
   are its own.  Target: keybake ≤ 0.7 × glTF-Transform's samples.
+* gltf-transform (``--gltf-transform BIN``) — the same humanoids written as
+  .glb by keybake (metres), reduced by the real ``gltf-transform resample``
+  (node; ``npm install @gltf-transform/cli``); its samples are the glb's
+  sampler input counts, its error measured as above (shell 0.03 m).
 * speed — 1,000 tracks × 10,000 samples of smooth random motion (flat: no
   parents) and 50 skeletons × 20 joints × 10,000 samples (world space
   through the hierarchy): wall time of ``keybake.reduce``.  Target ≤ 10 s.
@@ -209,6 +213,39 @@ def case_anchors(size):
     return rows
 
 
+def case_gltf_transform_cli(size, binary):
+    """The real ``gltf-transform resample`` (node) on the keyed humanoids written as .glb by keybake."""
+    import subprocess
+    import tempfile
+
+    import pygltflib
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="keybake-bench-") as tmp:
+        for label, noise in (("keyed humanoids", 0.0), ("keyed humanoids + 0.002 rad noise", 0.002)):
+            src, out = os.path.join(tmp, "in.glb"), os.path.join(tmp, "out.glb")
+            keybake.save(anchors_data(np.random.default_rng(12), size["frames"], noise=noise), src)
+            t0 = time.perf_counter()
+            subprocess.run([binary, "resample", src, out], check=True, capture_output=True)
+            gt_time = time.perf_counter() - t0
+            anim = keybake.load(src)  # glTF is in metres: the shell is 3 cm = 0.03
+            by_label = {t.label: t for t in keybake.load(out).tracks}
+            gt = anim.replace(tracks=tuple(by_label[t.label] for t in anim.tracks))
+            doc = pygltflib.GLTF2().load(out)
+            gt_samples = sum(doc.accessors[smp.input].count for a in doc.animations for smp in a.samplers)
+            gt_err = max(e for e, _ in measure_errors(anim, gt, shell=0.03))
+            t0 = time.perf_counter()
+            rep = reduce_with_report(anim, tolerance=gt_err, shell=0.03)
+            kb_time = time.perf_counter() - t0
+            kb_samples = stored_samples(rep.animation)
+            rows.append(dict(case=f"{label} (.glb, real gltf-transform)", gltf_transform_samples=gt_samples,
+                             gltf_transform_max_error_m=gt_err, gltf_transform_seconds=gt_time,
+                             keybake_samples=kb_samples, keybake_max_error_m=rep.max_error, keybake_seconds=kb_time,
+                             ratio=kb_samples / gt_samples, target_ratio=0.7,
+                             ok=kb_samples <= 0.7 * gt_samples and rep.max_error <= gt_err))
+    return rows
+
+
 def _random_tracks(rng, n, m):
     times = np.arange(float(m))
     x = times / m
@@ -244,11 +281,16 @@ def main(argv=None):
     p.add_argument("--size", choices=sorted(SIZES), default="full")
     p.add_argument("--only", default="anchors,speed")
     p.add_argument("--json", help="write the results here")
+    p.add_argument("--gltf-transform", metavar="BIN", help="also run this gltf-transform executable "
+                   "(npm install @gltf-transform/cli) on the humanoids as .glb (case gltf-transform)")
     args = p.parse_args(argv)
     size = SIZES[args.size]
     results = {}
-    for name in args.only.split(","):
-        results[name] = {"anchors": case_anchors, "speed": case_speed}[name](size)
+    cases = {"anchors": case_anchors, "speed": case_speed,
+             "gltf-transform": lambda size: case_gltf_transform_cli(size, args.gltf_transform)}
+    names = args.only.split(",") + (["gltf-transform"] if args.gltf_transform else [])
+    for name in dict.fromkeys(names):
+        results[name] = cases[name](size)
         for row in results[name]:
             print(json.dumps(row))
     if args.json:
