@@ -31,6 +31,7 @@ def reduce_options(f):
         click.option("--space", type=click.Choice(SPACES), default=REDUCE_DEFAULTS["space"], show_default=True,
                      help="Measure through the parents (world) or in each parent's frame (local)."),
         report_option,
+        dense_option,
     )):
         f = decorator(f)
     return f
@@ -43,12 +44,16 @@ def reference_for(animation) -> str | None:
     return None
 
 
-def save_sparse(s, animation, path, output_format) -> None:
-    """Save with the output format's ``sparse`` writer option on unless the user set it."""
+dense_option = click.option("--dense", is_flag=True,
+                            help="Write every channel at every kept key (default: constant channels once, --sparse).")
+
+
+def save_sparse(s, animation, path, output_format, dense=False) -> None:
+    """Save with the output format's ``sparse`` writer option on (off with ``dense``) when it has one."""
     options = s.given("output")
     fmt = format_for(None if path == "-" else path, output_format, role="output")
     if any(o.name == "sparse" for o in fmt.options("output")):
-        options.setdefault("sparse", True)
+        options["sparse"] = not dense
     keybake.save(animation, path, format=output_format, **options)
 
 
@@ -73,7 +78,8 @@ def check_report(report, output) -> None:
 @reduce_options
 @input_options
 @common_options
-def command(input_path, output, input_format, output_format, select, tolerance, shell, method, space, report, **kw):
+def command(input_path, output, input_format, output_format, select, tolerance, shell, method, space, report, dense,
+            **kw):
     """Keep the fewest keys that stay within --tolerance of INPUT, measured in world space.
 
     The error is the displacement of virtual vertices (±R on each local axis
@@ -94,7 +100,7 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
         anim = s.load(input_path, input_format=input_format, select=select)
         rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,
                                  reference=reference_for(anim))
-        save_sparse(s, rep.animation, output, output_format)
+        save_sparse(s, rep.animation, output, output_format, dense)
         if report:
             write_report(report, rep, source=input_path)
         s.progress(f"keybake: reduced {input_path} -> {output}: {rep.keys_in} -> {rep.keys_out} keys, "

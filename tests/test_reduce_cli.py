@@ -64,7 +64,7 @@ def test_reduce_writes_a_smaller_file_within_the_tolerance_and_reports_the_figur
 def test_report_to_stdout_and_dense_output_on_request(tmp_path):
     src, out = tmp_path / "in.json", tmp_path / "out.json"
     _bake(src)
-    r = run("reduce", str(src), "-o", str(out), "--tolerance", "0.05", "--report", "-", "--sparse", "false")
+    r = run("reduce", str(src), "-o", str(out), "--tolerance", "0.05", "--report", "-", "--dense")
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
     assert report["input"] == str(src) and report["keysIn"] == 363

@@ -415,4 +415,4 @@ def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = 
 FORMAT = Format(name="json", extensions=(".json",), read=read_json, write=write_json,
                 loads=loads_json, dumps=dumps_json, stdio_extension=".json",
                 writer_options=(Option("sparse", False, type=bool,
-                                       help="JSON: write a channel constant over a track as one row."),))
+                                       help="Write a channel constant over a track once (JSON: one row; USD: see --constant-tol)."),))
