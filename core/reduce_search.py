@@ -437,5 +437,5 @@ def repair(level: Level, keep, evaluate, method_name) -> list:
             worst = int(np.argmax(np.where(bad[j], err[j], -np.inf)))
             raise KeybakeError(
                 f"expected the tolerance to be reachable, got an error of {err[j, worst]:.6g} with every key kept "
-                f"(budget {level.budget[j]:.6g}): --method {method_name} differs from the reference evaluation",
-                track=level.tracks[j].label, time=float(level.grid[worst]), param="tolerance")
+                f"(budget {level.budget[j]:.6g}): {{method}} {method_name} differs from the reference evaluation",
+                track=level.tracks[j].label, time=float(level.grid[worst]), param="tolerance", mentions=("method",))

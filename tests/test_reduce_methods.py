@@ -184,3 +184,11 @@ def test_a_method_that_reads_neighbouring_keys_is_repaired_to_the_bound(catmull_
     err = np.linalg.norm(_catmull_rom_track(track, check) - _catmull_rom_track(rep.animation.tracks[0], check), axis=1)
     assert err.max() <= tol * (1 + 1e-9)
     assert rep.max_error == pytest.approx(err.max(), rel=1e-6, abs=1e-12)
+
+
+def test_the_unreachable_tolerance_message_names_the_method_parameter_as_the_caller_spells_it():
+    anim = keybake.Animation(tracks=[_eased_pose_track(11)])
+    with pytest.raises(keybake.KeybakeError) as e:
+        keybake.reduce(anim, tolerance=1e-9, shell=1.0, method="step", reference="slerp")
+    assert "method step differs" in e.value.what
+    assert "--method step differs" in e.value.render({"method": "--method", "tolerance": "--tolerance"}.get)
