@@ -28,7 +28,8 @@ from .errors import KeybakeError
 from .hierarchy import affine_from_trs, compose, forest, shell_error, soa_from_affine, soa_shell_error
 from .methods import get_method
 from .model import Animation
-from .reduce_search import Level, repair, search
+from .reduce_level import Level
+from .reduce_search import repair, search
 from .resample import evaluate
 
 __all__ = ["reduce", "reduce_with_report", "measure_errors", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",
