@@ -10,9 +10,11 @@ import keybake
 from keybake.errors import KeybakeError
 from keybake.fidelity import FIDELITY_KEY
 from keybake.formats import batch_target
+from keybake.reduce import reduce_with_report
 from keybake.world import SPACES, check_world_output
 
 from .options import FormatCommand, common_options, input_options, output_options, sampling_options
+from .reduce import save_sparse
 from .session import session
 
 SAMPLING = tuple(keybake.RESAMPLE_DEFAULTS)
@@ -48,9 +50,12 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
 @sampling_options
 @click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
               help="local: each track's own transform; world: composed through every ancestor (JSON output).")
+@click.option("--reduce", "tolerance", type=float, default=None, metavar="D",
+              help="Then keep the fewest keys within D of the bake (keybake reduce, world space, default shell; "
+                   "constant channels written once).")
 @input_options
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, space, report_path, **kw):
+def command(inputs, output, out_dir, input_format, output_format, select, space, tolerance, report_path, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     \b
@@ -71,7 +76,11 @@ def command(inputs, output, out_dir, input_format, output_format, select, space,
         for src, dst in pairs:
             anim = s.load(src, input_format=input_format, select=select)
             baked = _bake(bake, anim, src, select, sampling)
-            s.save(baked, dst, output_format=output_format)
+            if tolerance is None:
+                s.save(baked, dst, output_format=output_format)
+            else:
+                reduced = reduce_with_report(baked, tolerance=tolerance, method=sampling["method"]).animation
+                save_sparse(s, reduced, dst, output_format)
             s.progress(f"keybake: baked {src} -> {dst}")
             bakes.append(_bake_entry(src, dst, baked))
         if report_path:
