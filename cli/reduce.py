@@ -32,14 +32,22 @@ def reduce_options(f):
                      help="Measure through the parents (world) or in each parent's frame (local)."),
         report_option,
         dense_option,
+        reference_option,
     )):
         f = decorator(f)
     return f
 
 
-def reference_for(animation) -> str | None:
-    """The input's own evaluation when its reader gave one (USD, glTF) and the method for it is registered."""
-    if SOURCE_METHOD in METHODS and any(t.origin is not None for t in animation.tracks):
+reference_option = click.option(
+    "--reference", type=click.Choice(["keys", "source"]), default="keys", show_default=True,
+    help="What the error is measured against: the input's keys played by --method, or the input as its own "
+         "format plays it (--method source; USD and glTF). OpenUSD plays dense quaternion samples slightly "
+         "differently from slerp, so 'source' can make a small --tolerance unreachable.")
+
+
+def reference_for(animation, reference: str = "keys") -> str | None:
+    """``source`` when asked for and the input's reader gave its own evaluation (USD, glTF), else None (--method)."""
+    if reference == "source" and SOURCE_METHOD in METHODS and any(t.origin is not None for t in animation.tracks):
         return SOURCE_METHOD
     return None
 
@@ -79,7 +87,7 @@ def check_report(report, output) -> None:
 @input_options
 @common_options
 def command(input_path, output, input_format, output_format, select, tolerance, shell, method, space, report, dense,
-            **kw):
+            reference, **kw):
     """Keep the fewest keys that stay within --tolerance of INPUT, measured in world space.
 
     The error is the displacement of virtual vertices (±R on each local axis
@@ -99,7 +107,7 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
         s.check_output(output, output_format=output_format)
         anim = s.load(input_path, input_format=input_format, select=select)
         rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,
-                                 reference=reference_for(anim))
+                                 reference=reference_for(anim, reference))
         save_sparse(s, rep.animation, output, output_format, dense)
         if report:
             write_report(report, rep, source=input_path)
