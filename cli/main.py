@@ -9,18 +9,29 @@ import keybake
 
 from . import convert, diff, inspect, resample, schema
 from .flags import flag_of
+from .options import global_options
 from .registry import RegistryGroup, register_command
 from .session import EXIT_BROKEN_PIPE, EXIT_ERROR, EXIT_INTERRUPTED, fail, silence_stdout
 
 
 @click.group(cls=RegistryGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(keybake.__version__, prog_name="keybake")
-def cli():
+@global_options
+def cli(quiet, debug, strict):
     """Resample keyframed 3D transforms with rotation-correct interpolation.
 
     Reads and writes every registered format (keybake JSON, OpenUSD: see
     --input-format/--output-format of each command). '-' is stdin/stdout
-    (JSON unless --input-format/--output-format).
+    (JSON unless --input-format/--output-format). -q, --debug and --strict
+    may come before the command (keybake -q resample ...) or after it.
+
+    \b
+    Examples:
+      keybake resample shot.json -o baked.json --fps 60 --method screw
+      keybake -q resample shots/ --out-dir baked --jobs 0 --report -
+      keybake diff baked.json other.json --rot-tol 0.01
+      keybake plot shot.json baked.json -o curves.png
+    Shell completion (bash): eval "$(_KEYBAKE_COMPLETE=bash_source keybake)"
     """
 
 

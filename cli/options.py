@@ -18,7 +18,8 @@ from keybake.resample import RESAMPLE_DEFAULTS
 from keybake.sampling import EXTRAPOLATIONS
 
 __all__ = ["RegistryChoice", "FormatCommand", "format_params", "common_options", "input_options",
-           "output_options", "sampling_options", "diff_options", "method_option", "MethodType"]
+           "output_options", "sampling_options", "diff_options", "method_option", "MethodType",
+           "global_options", "report_option", "dry_run_option", "batch_options"]
 
 
 def _compose(*decorators):
@@ -170,11 +171,32 @@ def method_option(lead: str, default: str):
     return apply
 
 
-common_options = _compose(
-    click.option("-q", "--quiet", is_flag=True, help="Print no warnings or progress."),
-    click.option("--debug", is_flag=True, help="Show tracebacks on errors."),
-    click.option("--strict", is_flag=True, help="Treat warnings as errors (exit 2, nothing written)."),
+def _or_global(ctx, param, value):
+    """A flag given before the subcommand (``keybake -q resample …``) counts as given after it."""
+    root = ctx.find_root()
+    return bool(value) or (root is not ctx and bool(root.params.get(param.name)))
+
+
+#: -q/--debug/--strict: the group takes them too (cli/main.py), with the same names and help.
+GLOBAL_FLAGS = (
+    (("-q", "--quiet"), "Print no warnings, progress or summary."),
+    (("--debug",), "Show tracebacks on errors."),
+    (("--strict",), "Treat warnings as errors (exit 2, nothing written)."),
 )
+
+common_options = _compose(*(click.option(*flags, is_flag=True, callback=_or_global, help=text)
+                            for flags, text in GLOBAL_FLAGS))
+
+global_options = _compose(*(click.option(*flags, is_flag=True, help=text + " (also after the command)")
+                            for flags, text in GLOBAL_FLAGS))
+
+report_option = click.option(
+    "--report", metavar="FILE|-",
+    help="Write a JSON report (inputs, outputs, tracks, samples, keys in/out, warnings, timings) to FILE, '-' for stdout.")
+
+dry_run_option = click.option(
+    "--dry-run", is_flag=True,
+    help="Do everything but write: the bake runs, nothing is written; --report says what would be.")
 
 input_options = _compose(
     click.option("--input-format", type=RegistryChoice(lambda: FORMATS),
@@ -222,3 +244,12 @@ diff_options = _compose(
 )
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+
+batch_options = _compose(
+    click.option("--out-dir", type=click.Path(file_okay=False),
+                 help="Bake every input into this folder (created if missing), keeping base names; see docs/batch.md."),
+    click.option("--parents", is_flag=True, help="Create missing parent folders of -o FILE."),
+    click.option("-j", "--jobs", type=click.IntRange(min=0), default=1, show_default=True,
+                 help="Files baked in parallel processes (0: one per core)."),
+    click.option("--fail-fast", is_flag=True, help="Stop at the first failing file (nothing is written either way)."),
+)

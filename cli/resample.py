@@ -1,4 +1,4 @@
-"""``keybake resample``: read -> :func:`keybake.resample` -> write, one input or a batch."""
+"""``keybake resample``: read -> :func:`keybake.resample` -> write, one input or a batch (:func:`keybake.batch`)."""
 from __future__ import annotations
 
 import os
@@ -7,8 +7,11 @@ import click
 
 import keybake
 from keybake.formats import batch_target
+from keybake.report import RunReport
 
-from .options import FormatCommand, common_options, input_options, output_options, sampling_options
+from .options import (FormatCommand, batch_options, common_options, dry_run_option, input_options, output_options,
+                      report_option, sampling_options)
+from .reporting import check_report, make_parents, run_batch
 from .session import session
 
 SAMPLING = tuple(keybake.RESAMPLE_DEFAULTS)
@@ -19,8 +22,8 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
     if out_dir:
         if output:
             raise click.UsageError("-o and --out-dir are exclusive")
-        if not os.path.isdir(out_dir):
-            raise click.UsageError(f"--out-dir {out_dir!r}: expected an existing folder")
+        if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+            raise click.UsageError(f"--out-dir {out_dir!r}: expected a folder, got a file")
         pairs = [(i, batch_target(i, out_dir, input_format=input_format, output_format=output_format)) for i in inputs]
         seen = {}
         for src, dst in pairs:
@@ -35,28 +38,54 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
     return [(inputs[0], output)]
 
 
+def prepare_outputs(s, pairs, *, out_dir, parents, dry_run, output_format) -> None:
+    """Create --out-dir (and with --parents the folders of -o), then refuse early what the write would refuse."""
+    if not dry_run:
+        if out_dir:
+            make_parents(os.path.join(out_dir, "x"))
+        elif parents and pairs[0][1] != "-":
+            make_parents(pairs[0][1])
+    for _, dst in pairs:
+        if not (dry_run and dst != "-" and not os.path.isdir(os.path.dirname(os.path.abspath(dst)))):
+            s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
+
+
+def job_options(s, input_format, output_format, select, **extra) -> dict:
+    """The options of every job: formats, selection, the format options given on the command line."""
+    return dict(extra, input_format=input_format, output_format=output_format, select=list(select) or None,
+                reader_options=s.given("input"), writer_options=s.given("output"))
+
+
 @click.command("resample", cls=FormatCommand, roles=("input", "output"))
 @click.argument("inputs", nargs=-1, required=True, metavar="INPUT...")
 @output_options
-@click.option("--out-dir", type=click.Path(file_okay=False), help="Bake several inputs into this folder.")
+@batch_options
 @sampling_options
 @input_options
+@report_option
+@dry_run_option
 @common_options
-def command(inputs, output, out_dir, input_format, output_format, select, **kw):
+def command(inputs, output, out_dir, parents, jobs, fail_fast, input_format, output_format, select, report,
+            dry_run, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
+
+    INPUT may be files, folders (their animation files) and quoted globs
+    ('shots/**/*.usda'). Several inputs need --out-dir; a batch writes
+    all its outputs or, if any file fails, none (exit 2).
 
     \b
     Examples:
       keybake resample shot.json -o baked.json --fps 60 --method screw
       keybake resample shot.usda -o baked.usda --fps 60
+      keybake resample shots/ --out-dir baked --output-format usdc --jobs 0 --report -
       cat shot.json | keybake resample - -o - --step 0.5 | jq '.tracks[0].times'
     """
     with session(**kw) as s:
         sampling = {k: kw[k] for k in SAMPLING}
-        pairs = targets(inputs, output, out_dir, input_format, output_format)
-        for _, dst in pairs:
-            s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
-        for src, dst in pairs:
-            anim = s.load(src, input_format=input_format, select=select)
-            s.save(keybake.resample(anim, **sampling), dst, output_format=output_format)
-            s.progress(f"keybake: baked {src} -> {dst}")
+        pairs = targets(keybake.expand_inputs(inputs), output, out_dir, input_format, output_format)
+        check_report(report, [dst for _, dst in pairs])
+        prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format)
+        options = job_options(s, input_format, output_format, select, **sampling)
+        run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
+                  dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,
+                  report_dest=report)

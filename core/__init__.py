@@ -13,6 +13,7 @@ from .model import Animation, Track, EULER_ORDERS, track_euler  # noqa: E402
 from .formats import load, save  # noqa: E402
 from .resample import resample, evaluate, RESAMPLE_DEFAULTS  # noqa: E402
 from . import methods, interpolate  # noqa: E402
+from .batch import batch, expand_inputs  # noqa: E402  (the function shadows the module name; import keybake.batch as a module via importlib)
 from .methods import Method, METHODS, register_method, get_method  # noqa: E402
 from .quaternion import (  # noqa: E402
     quat_multiply, quat_conjugate, quat_normalize, quat_make_continuous, quat_rotate,

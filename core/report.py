@@ -1,12 +1,15 @@
 """``inspect``: what an animation holds and what looks wrong in it."""
 from __future__ import annotations
 
+import json
+import time
+
 import numpy as np
 
 from .model import Animation, Track
 from .quaternion import quat_angle
 
-__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG"]
+__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG", "RunReport"]
 
 #: A key-to-key step at or above this (degrees) is ambiguous for slerp.
 HALF_TURN_WARN_DEG = 179.9
@@ -67,3 +70,46 @@ def inspect_animation(animation: Animation, *, load_warnings=()) -> dict:
         "tracks": [inspect_track(t) for t in animation.tracks],
         "warnings": list(load_warnings),
     }
+
+
+class RunReport:
+    """The JSON report of one command run (``--report``): what was read, written, measured, and how long it took.
+
+    Commands fill it as they go (:meth:`add_batch`, :meth:`set`); any
+    command can add its own figures (``diff`` adds its tracks' errors).
+    Keys are camelCase, as in ``inspect --json``.
+    """
+
+    def __init__(self, command: str, *, dry_run: bool = False):
+        from . import __version__
+
+        self._started = time.perf_counter()
+        self.data = {"command": command, "keybakeVersion": __version__, "dryRun": bool(dry_run), "ok": True,
+                     "inputs": [], "outputs": [], "files": [], "warnings": [], "timings": {}}
+
+    def set(self, **fields) -> "RunReport":
+        self.data.update(fields)
+        return self
+
+    def add_input(self, path: str) -> None:
+        self.data["inputs"].append(str(path))
+
+    def add_batch(self, result, flag_for=None) -> None:
+        """Every job of a :class:`keybake.batch.BatchResult`: inputs, outputs (written or would be), per-file figures."""
+        files = [r.as_dict(flag_for) for r in result.results]
+        self.data["files"].extend(files)
+        self.data["inputs"].extend(f["input"] for f in files)
+        self.data["outputs"].extend(f["output"] for f in files if f["written"] or result.dry_run and f["ok"])
+        self.data["warnings"].extend(w for f in files for w in f["warnings"])
+        self.data["ok"] = self.data["ok"] and result.ok
+        self.data["timings"]["bakeSeconds"] = round(sum(r.seconds for r in result.results), 6)
+        for key in ("tracks", "keysIn", "keysOut", "samples"):
+            self.data[key] = sum(f[key] for f in files)
+        self.data["failed"] = sum(not f["ok"] for f in files)
+
+    def as_dict(self) -> dict:
+        self.data["timings"]["totalSeconds"] = round(time.perf_counter() - self._started, 6)
+        return self.data
+
+    def dumps(self) -> str:
+        return json.dumps(self.as_dict(), indent=2, allow_nan=False) + "\n"
