@@ -5,9 +5,10 @@ import json
 
 import click
 
-from keybake.report import inspect_animation
+from keybake.report import RunReport, inspect_animation
 
-from .options import FormatCommand, common_options, input_options, json_option
+from .options import FormatCommand, common_options, input_options, json_option, report_option
+from .reporting import emit_report
 from .session import session
 
 
@@ -28,12 +29,26 @@ def _print_report(report: dict) -> None:
 @click.argument("input_path", metavar="INPUT")
 @json_option
 @input_options
+@report_option
 @common_options
-def command(input_path, as_json, input_format, select, **kw):
-    """List tracks, key counts, time ranges, sources and warnings."""
+def command(input_path, as_json, input_format, select, report, **kw):
+    """List tracks, key counts, time ranges, sources and warnings.
+
+    \b
+    Examples:
+      keybake inspect shot.usda
+      keybake inspect skel.usda --select '/Root/Anim[hip]' --json | jq '.tracks[].keys'
+      keybake inspect shot.json --report inspect.json
+    """
     with session(**kw) as s:
         anim = s.load(input_path, input_format=input_format, select=select)
-        report = inspect_animation(anim, load_warnings=s.warnings)
+        facts = inspect_animation(anim, load_warnings=s.warnings)
+        if report:
+            emit_report(RunReport("inspect").set(inputs=[input_path], warnings=list(s.warnings), tracks=facts["tracks"],
+                                                 keysIn=sum(t["keys"] for t in facts["tracks"])), report)
+            if report == "-":
+                return
+        report = facts
         if as_json:
             click.echo(json.dumps(report, indent=2))
         else:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
+import stat
 import tempfile
 import time
 import warnings
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 
 from .errors import KeybakeError, KeybakeWarning
 from .formats import FORMATS, check_output, format_for, load, resolve_options, save
+from .formats.atomic import check_destination, oserror
 from .resample import RESAMPLE_DEFAULTS, resample
 
 __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "JOB_OPTIONS"]
@@ -63,7 +65,8 @@ def expand_inputs(inputs) -> list:
                            if _readable(n) and os.path.isfile(os.path.join(item, n)))
             if not found:
                 known = ", ".join(sorted({e for f in FORMATS.values() for e in f.extensions}))
-                raise KeybakeError(f"expected a folder holding animation files ({known}), got none", file=item)
+                raise KeybakeError(f"is a directory, expected a file or a folder holding animation files "
+                                   f"({known}), got none in it", file=item)
         elif item != "-" and not os.path.exists(item) and _GLOB_CHARS & set(item):
             found = sorted(p for p in glob.glob(item, recursive=True) if os.path.isfile(p))
             if not found:
@@ -90,7 +93,7 @@ class JobResult:
     seconds: float = 0.0
     staged: str | None = None
     written: bool = False
-    animation: object = None  # only for a job written to stdout ('-'): written at commit time
+    animation: object = None  # a job written in place (stdout, a device): the bake, written at commit time
 
     def as_dict(self, flag_for=None) -> dict:
         """JSON-ready entry of a report (camelCase keys, as ``inspect --json``)."""
@@ -143,19 +146,35 @@ def _stage(animation, output: str, output_format, writer_options: dict) -> str:
     """Write ``animation`` to a new temporary file beside ``output``; return its path."""
     fmt = format_for(output, output_format, role="output")
     options = resolve_options(fmt, writer_options, "output", output)
+    check_destination(output)
     final = os.path.realpath(output)
     base, ext = os.path.splitext(os.path.basename(final))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=os.path.dirname(final))
-    os.close(fd)
     try:
-        fmt.write(animation, tmp, final_path=final, **options)
+        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".keybake-tmp{ext}", dir=os.path.dirname(final))
+        os.close(fd)
+    except OSError as e:
+        raise oserror(e, output, "cannot create a file in the output folder") from None
+    try:
+        fmt.write(animation, tmp, final_path=output, **options)
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.remove(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
+            raise oserror(exc, output) from None
         raise
     return tmp
+
+
+def _in_place(path: str) -> bool:
+    """Stdout, or a destination that is not a regular file (``/dev/full``, a FIFO): written at commit, not staged."""
+    if path == "-":
+        return True
+    with contextlib.suppress(OSError):
+        mode = os.stat(path).st_mode
+        return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+    return False
 
 
 def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
@@ -178,8 +197,8 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             result.keys_in = sum(t.key_count for t in anim.tracks)
             result.keys_out = sum(t.key_count for t in baked.tracks)
             result.samples = max((t.key_count for t in baked.tracks), default=0)
-            if str(dst) == "-":
-                check_output("-", opts.get("output_format"), **(opts.get("writer_options") or {}))
+            if _in_place(str(dst)):
+                check_output(str(dst), opts.get("output_format"), **(opts.get("writer_options") or {}))
                 result.animation = baked
             elif not dry_run:
                 result.staged = _stage(baked, str(dst), opts.get("output_format"), opts.get("writer_options") or {})
@@ -194,8 +213,6 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
         result.error = KeybakeError(e.strerror or str(e), file=e.filename or str(src))
     except MemoryError:
         result.error = KeybakeError("out of memory; expected a smaller job", file=str(src))
-    if result.error is not None and result.error.file is None:
-        result.error.with_context(file=str(src))
     result.seconds = time.perf_counter() - started
     return result
 
@@ -215,7 +232,7 @@ def _commit(results, options) -> None:
     os.umask(umask)
     for r, opts in zip(results, options):
         if r.animation is not None:
-            save(r.animation, "-", opts.get("output_format"), **(opts.get("writer_options") or {}))
+            save(r.animation, r.output, opts.get("output_format"), **(opts.get("writer_options") or {}))
             r.animation, r.written = None, True
             continue
         final = os.path.realpath(r.output)
