@@ -7,7 +7,7 @@ import click
 
 import keybake
 
-from . import convert, diff, inspect, resample, schema
+from . import convert, diff, inspect, plot, resample, schema
 from .flags import flag_of
 from .options import global_options
 from .registry import RegistryGroup, register_command
@@ -41,6 +41,7 @@ register_command(convert.command)
 register_command(inspect.command)
 register_command(diff.command)
 register_command(schema.command)
+register_command(plot.command)
 
 
 def _bad_parameter(e: click.BadParameter) -> str:
