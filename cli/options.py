@@ -205,10 +205,17 @@ input_options = _compose(
                  help="Only tracks whose prim path matches GLOB (repeatable)."),
 )
 
+def output_format_names() -> list:
+    """What --output-format takes: the extensions formats write (``usdc``) not named like a format, then every format."""
+    exts = [e.lstrip(".") for f in FORMATS.values() for e in f.write_extensions]
+    return [e for e in dict.fromkeys(exts) if e not in FORMATS] + list(FORMATS)
+
+
 output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
-    click.option("--output-format", type=RegistryChoice(lambda: FORMATS),
-                 help=f"Output format (default: by extension; stdout: {STDIO_FORMAT})."),
+    click.option("--output-format", type=RegistryChoice(output_format_names),
+                 help=f"Output format, or an extension it writes (usdc): a batch names its outputs with it "
+                      f"(default: by extension; stdout: {STDIO_FORMAT})."),
 )
 
 _R = RESAMPLE_DEFAULTS

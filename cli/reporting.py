@@ -9,6 +9,8 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
+import time
 import warnings
 
 import click
@@ -22,7 +24,7 @@ from .session import EXIT_ERROR, fail
 __all__ = ["run_batch", "emit_report", "check_report", "progress_bar", "progress_enabled", "RunReport",
            "make_parents"]
 
-#: A bake shorter than this shows no bar at all (tqdm's ``delay``).
+#: A bake shorter than this (seconds) shows no bar at all.
 PROGRESS_DELAY_S = 1.0
 
 
@@ -32,17 +34,58 @@ def progress_enabled(quiet: bool, stream=None) -> bool:
     return not quiet and stream is not None and hasattr(stream, "isatty") and stream.isatty()
 
 
+class _Bar:
+    """A one-line bar on stderr, redrawn by a thread so a long single bake shows it too (elapsed time moves)."""
+
+    WIDTH = 28
+
+    def __init__(self, total: int, unit: str, stream):
+        self.total, self.unit, self.stream, self.done = total, unit, stream, 0
+        self.started = time.monotonic()
+        self.stop = threading.Event()
+        self.shown = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        if self.stop.wait(PROGRESS_DELAY_S):
+            return
+        while True:
+            self.draw()
+            if self.stop.wait(0.25):
+                return
+
+    def draw(self) -> None:
+        filled = self.WIDTH * self.done // max(self.total, 1)
+        line = (f"\rkeybake [{'#' * filled}{'-' * (self.WIDTH - filled)}] {self.done}/{self.total} "
+                f"{self.unit}(s)  {time.monotonic() - self.started:.1f} s")
+        self.stream.write(line)
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
+        if self.shown:
+            self.stream.write("\r\033[K")  # the summary and errors start on a clean line
+            self.stream.flush()
+
+
 @contextlib.contextmanager
 def progress_bar(total: int, *, quiet: bool, unit: str = "file"):
-    """Yield ``update(result)``: a tqdm bar on stderr that appears after :data:`PROGRESS_DELAY_S` (TTY only)."""
+    """Yield ``update(result)``: a bar on stderr that appears after :data:`PROGRESS_DELAY_S` (TTY only, never -q)."""
     if not progress_enabled(quiet):
         yield lambda _result=None: None
         return
-    from tqdm import tqdm  # only when someone is watching
+    bar = _Bar(total, unit, sys.stderr)
+    bar.thread.start()
 
-    with tqdm(total=total, unit=unit, file=sys.stderr, delay=PROGRESS_DELAY_S, leave=False,
-              desc="keybake") as bar:
-        yield lambda _result=None: bar.update(1)
+    def update(_result=None):
+        bar.done += 1
+
+    try:
+        yield update
+    finally:
+        bar.close()
 
 
 def check_report(report: str | None, outputs) -> None:

@@ -6,7 +6,7 @@ import os
 import click
 
 import keybake
-from keybake.formats import batch_target
+from keybake.formats import FORMATS, batch_target
 from keybake.report import RunReport
 
 from .options import (FormatCommand, batch_options, common_options, dry_run_option, input_options, output_options,
@@ -24,7 +24,8 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
             raise click.UsageError("-o and --out-dir are exclusive")
         if os.path.exists(out_dir) and not os.path.isdir(out_dir):
             raise click.UsageError(f"--out-dir {out_dir!r}: expected a folder, got a file")
-        pairs = [(i, batch_target(i, out_dir, input_format=input_format, output_format=output_format)) for i in inputs]
+        pairs = [(i, _named(batch_target(i, out_dir, input_format=input_format, output_format=output_format),
+                            output_format)) for i in inputs]
         seen = {}
         for src, dst in pairs:
             if dst in seen:
@@ -36,6 +37,13 @@ def targets(inputs, output, out_dir, input_format=None, output_format=None):
     if not output:
         raise click.UsageError("missing -o/--output (use '-' for stdout)")
     return [(inputs[0], output)]
+
+
+def _named(path: str, output_format: str | None) -> str:
+    """``--output-format usdc`` (an extension, not a format name) names every batch output ``.usdc``."""
+    if output_format and output_format.lower() not in FORMATS:
+        return os.path.splitext(path)[0] + "." + output_format.lower().lstrip(".")
+    return path
 
 
 def prepare_outputs(s, pairs, *, out_dir, parents, dry_run, output_format) -> None:
