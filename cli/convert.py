@@ -19,7 +19,7 @@ from .session import session
 @report_option
 @dry_run_option
 @common_options
-def command(input_path, output, parents, input_format, output_format, select, report, dry_run, **kw):
+def command(input_path, output, flatten, parents, input_format, output_format, select, report, dry_run, **kw):
     """Change format (JSON <-> USD), keeping the keys as they are.
 
     \b
@@ -35,6 +35,6 @@ def command(input_path, output, parents, input_format, output_format, select, re
             make_parents(output)
         if not dry_run:
             s.check_output(output, output_format=output_format)
-        options = job_options(s, input_format, output_format, select, resample=False)
+        options = job_options(s, input_format, output_format, select, flatten, resample=False)
         run_batch(s, [(input_path, output, options)], dry_run=dry_run,
                   report=RunReport("convert", dry_run=dry_run) if report else None, report_dest=report)

@@ -2,7 +2,7 @@
 
 Core errors and warnings name a parameter (``param="usd_ops"``); the command
 line prints the flag of that parameter in the running command
-(``--usd-ops``): its longest spelling, as click declared it.
+(``--usd-ops``): its first long spelling, as click declared it.
 """
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ __all__ = ["flag_of", "flag_for"]
 
 
 def flag_of(param) -> str:
-    """An option as users type it (its longest spelling), or an argument's metavar."""
-    if isinstance(param, click.Option):
-        return max(param.opts, key=len)
+    """An option as users type it (its first long spelling), or an argument's metavar."""
+    if isinstance(param, click.Option):  # the first long spelling: an alias (--sample-by for --step) is not named
+        return next((o for o in param.opts if o.startswith("--")), max(param.opts, key=len))
     return param.human_readable_name if param is not None else ""
 
 

@@ -201,8 +201,9 @@ dry_run_option = click.option(
 input_options = _compose(
     click.option("--input-format", type=RegistryChoice(lambda: FORMATS),
                  help=f"Input format (default: by extension; stdin: {STDIO_FORMAT})."),
-    click.option("--select", "select", multiple=True, metavar="GLOB",
-                 help="Only tracks whose prim path matches GLOB (repeatable)."),
+    click.option("--select", "--mask", "select", multiple=True, metavar="PATTERN",
+                 help="Only tracks matching PATTERN (repeatable): a glob on the prim path, PATH[JOINT] for a "
+                      "SkelAnimation joint, PATH/** for a prim and its descendants. --mask as in usdcat."),
 )
 
 def output_format_names() -> list:
@@ -211,8 +212,12 @@ def output_format_names() -> list:
     return [e for e in dict.fromkeys(exts) if e not in FORMATS] + list(FORMATS)
 
 
+#: ``--flatten``: the alias of a writer option value (usdcat's flag), for the formats that declare that value.
+FLATTEN = ("usd_layout", "flatten")
+
 output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
+    click.option("--flatten", is_flag=True, help="Same as --usd-layout flatten (usdcat's --flatten)."),
     click.option("--output-format", type=RegistryChoice(output_format_names),
                  help=f"Output format, or an extension it writes (usdc): a batch names its outputs with it "
                       f"(default: by extension; stdout: {STDIO_FORMAT})."),
@@ -224,7 +229,8 @@ _R = RESAMPLE_DEFAULTS
 
 sampling_options = _compose(
     click.option("--fps", type=float, default=_R["fps"], help="Samples per second (default: the source's framesPerSecond)."),
-    click.option("--step", type=float, default=_R["step"], help="Time codes between samples (instead of --fps)."),
+    click.option("--step", "--sample-by", type=float, default=_R["step"],
+                 help="Time codes between samples (instead of --fps); --sample-by as in Maya's bakeResults."),
     click.option("--times", callback=_float_list, default=_R["times"], metavar="LIST",
                  help="Explicit comma-separated sample times."),
     click.option("--start", type=float, default=_R["start"], help="First sample time (default: source start, else first key)."),

@@ -9,7 +9,7 @@ import keybake
 from keybake.formats import FORMATS, batch_target
 from keybake.report import RunReport
 
-from .options import (FormatCommand, batch_options, common_options, dry_run_option, input_options, output_options,
+from .options import (FLATTEN, FormatCommand, batch_options, common_options, dry_run_option, input_options, output_options,
                       report_option, sampling_options)
 from .reporting import check_report, make_parents, run_batch
 from .session import session
@@ -58,10 +58,16 @@ def prepare_outputs(s, pairs, *, out_dir, parents, dry_run, output_format) -> No
             s.check_output(dst, output_format=output_format)  # fail before a long bake, not after it
 
 
-def job_options(s, input_format, output_format, select, **extra) -> dict:
+def job_options(s, input_format, output_format, select, flatten=False, **extra) -> dict:
     """The options of every job: formats, selection, the format options given on the command line."""
+    writer = s.given("output")
+    if flatten:
+        name, value = FLATTEN
+        if writer.get(name, value) != value:
+            raise click.UsageError(f"--flatten and {s.flag_for(name)} {writer[name]} contradict; expected one")
+        writer[name] = value
     return dict(extra, input_format=input_format, output_format=output_format, select=list(select) or None,
-                reader_options=s.given("input"), writer_options=s.given("output"))
+                reader_options=s.given("input"), writer_options=writer)
 
 
 @click.command("resample", cls=FormatCommand, roles=("input", "output"))
@@ -73,7 +79,7 @@ def job_options(s, input_format, output_format, select, **extra) -> dict:
 @report_option
 @dry_run_option
 @common_options
-def command(inputs, output, out_dir, parents, jobs, fail_fast, input_format, output_format, select, report,
+def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_format, output_format, select, report,
             dry_run, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
@@ -93,7 +99,7 @@ def command(inputs, output, out_dir, parents, jobs, fail_fast, input_format, out
         pairs = targets(keybake.expand_inputs(inputs), output, out_dir, input_format, output_format)
         check_report(report, [dst for _, dst in pairs])
         prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format)
-        options = job_options(s, input_format, output_format, select, **sampling)
+        options = job_options(s, input_format, output_format, select, flatten, **sampling)
         run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
                   dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,
                   report_dest=report)

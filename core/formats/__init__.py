@@ -15,13 +15,13 @@ Adding a format is one module declaring a :class:`Format` plus one
 """
 from __future__ import annotations
 
-import fnmatch
 import os
 import sys
 import tempfile
 
 from ..errors import KeybakeError, warn
 from ..model import Animation
+from ..selection import prim_globs, track_matches
 from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
 
@@ -173,14 +173,14 @@ def _stdio(name: str):
 
 
 def select_tracks(animation: Animation, select, *, file: str | None = None) -> Animation:
-    """Keep the tracks whose name (prim path) matches any fnmatch glob of ``select``.
+    """Keep the tracks matching any pattern of ``select`` (globs, ``PATH[JOINT]``, ``PATH/**``: :mod:`keybake.selection`).
 
     The one place a selection is applied and judged, for every format.  A
     selection that matches nothing is a warning naming the globs and the file.
     """
     if not select:
         return animation
-    keep = tuple(t for t in animation.tracks if any(fnmatch.fnmatchcase(t.name, g) for g in select))
+    keep = tuple(t for t in animation.tracks if any(track_matches(t.name, t.joint, g) for g in select))
     if not keep:
         # issue 9 makes this an error unless allow_empty: replace this line with a raise
         warn(f"{' '.join(select)} matched no track", file=file, param="select")
@@ -208,7 +208,7 @@ def load(path_or_file, format: str | None = None, *, select=None, **options) -> 
     fmt = format_for(None if label == "-" else label, format)  # a file object: by its name, if any
     options = resolve_options(fmt, options, "input", label)
     if select and fmt.reads_selection:
-        options["select"] = list(select)
+        options["select"] = prim_globs(select)  # PATH[JOINT] and PATH/** as plain prim globs
     return select_tracks(_read(path_or_file, fmt, **options), select, file=label)
 
 
