@@ -12,8 +12,10 @@ failed, every staged file is removed and no destination is touched
 
 Job options (all optional): the keywords of :func:`keybake.resample`
 (``fps``, ``method`` …), ``input_format``, ``output_format``, ``select``,
-``reader_options`` and ``writer_options`` (dicts of format options), and
-``resample=False`` to copy keys unchanged (``convert``).
+``reader_options`` and ``writer_options`` (dicts of format options),
+``resample=False`` to copy keys unchanged (``convert``), and
+``fidelity=True`` to measure how far each bake strays from its source
+(:func:`keybake.report.bake_fidelity`, in :attr:`JobResult.fidelity`).
 """
 from __future__ import annotations
 
@@ -29,12 +31,14 @@ from dataclasses import dataclass, field
 from .errors import KeybakeError, KeybakeWarning
 from .formats import FORMATS, check_output, format_for, load, resolve_options, save
 from .formats.atomic import check_destination, oserror
+from .report import bake_fidelity
 from .resample import RESAMPLE_DEFAULTS, resample
 
 __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "JOB_OPTIONS"]
 
 #: The option names a job takes besides the resample keywords.
-JOB_OPTIONS = frozenset({"input_format", "output_format", "select", "reader_options", "writer_options", "resample"})
+JOB_OPTIONS = frozenset({"input_format", "output_format", "select", "reader_options", "writer_options", "resample",
+                         "fidelity"})
 
 _GLOB_CHARS = set("*?[")
 
@@ -90,6 +94,7 @@ class JobResult:
     keys_in: int = 0
     keys_out: int = 0
     samples: int = 0
+    fidelity: dict | None = None
     seconds: float = 0.0
     staged: str | None = None
     written: bool = False
@@ -101,7 +106,7 @@ class JobResult:
                 "error": self.error.render(flag_for) if self.error is not None else None,
                 "warnings": [w.render(flag_for) if isinstance(w, KeybakeWarning) else str(w) for w in self.warnings],
                 "tracks": self.tracks, "keysIn": self.keys_in, "keysOut": self.keys_out,
-                "samples": self.samples, "seconds": round(self.seconds, 6)}
+                "samples": self.samples, "fidelity": self.fidelity, "seconds": round(self.seconds, 6)}
 
 
 @dataclass
@@ -197,6 +202,8 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             result.keys_in = sum(t.key_count for t in anim.tracks)
             result.keys_out = sum(t.key_count for t in baked.tracks)
             result.samples = max((t.key_count for t in baked.tracks), default=0)
+            if opts.get("fidelity") and opts.get("resample", True):
+                result.fidelity = bake_fidelity(anim, baked, sampling.get("method", RESAMPLE_DEFAULTS["method"]))
             if _in_place(str(dst)):
                 check_output(str(dst), opts.get("output_format"), **(opts.get("writer_options") or {}))
                 result.animation = baked

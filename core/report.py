@@ -9,7 +9,7 @@ import numpy as np
 from .model import Animation, Track
 from .quaternion import quat_angle
 
-__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG", "RunReport"]
+__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG", "RunReport", "bake_fidelity"]
 
 #: A key-to-key step at or above this (degrees) is ambiguous for slerp.
 HALF_TURN_WARN_DEG = 179.9
@@ -105,6 +105,10 @@ class RunReport:
         self.data["timings"]["bakeSeconds"] = round(sum(r.seconds for r in result.results), 6)
         for key in ("tracks", "keysIn", "keysOut", "samples"):
             self.data[key] = sum(f[key] for f in files)
+        measured = [f["fidelity"] for f in files if f.get("fidelity") and f["fidelity"]["maxRotDeg"] is not None]
+        if measured:
+            self.data["fidelity"] = {"maxRotDeg": max(m["maxRotDeg"] for m in measured),
+                                     "maxPos": max(m["maxPos"] for m in measured)}
         self.data["failed"] = sum(not f["ok"] for f in files)
 
     def as_dict(self) -> dict:
@@ -113,3 +117,37 @@ class RunReport:
 
     def dumps(self) -> str:
         return json.dumps(self.as_dict(), indent=2, allow_nan=False) + "\n"
+
+
+def bake_fidelity(source: Animation, baked: Animation, method: str = "slerp") -> dict:
+    """How far a bake, played back as a dense bake is (slerp between its samples), strays from its source.
+
+    Both are evaluated at the union of every source key time and every
+    baked sample time plus each interval's midpoint (between two samples is
+    where a bake loses motion); the source with ``method`` (the method that
+    made the bake), the bake with slerp.
+
+    Returns
+    -------
+    dict
+        ``maxRotDeg`` (degrees) and ``maxPos`` (scene units), the worst over
+        every track and time, with ``rotTrack``/``rotTime`` and
+        ``posTrack``/``posTime`` where they occur; values are None without tracks.
+    """
+    from .compare import diff_times
+    from .resample import evaluate
+
+    pairs = [(s, b) for s, b in zip(source.tracks, baked.tracks) if s.label == b.label]
+    out = {"maxRotDeg": None, "rotTrack": None, "rotTime": None, "maxPos": None, "posTrack": None, "posTime": None}
+    if not pairs:
+        return out
+    times = diff_times(np.concatenate([s.times for s, _ in pairs]), np.concatenate([b.times for _, b in pairs]))
+    ts, rs, _, _ = evaluate([s for s, _ in pairs], times, method=method)
+    tb, rb, _, _ = evaluate([b for _, b in pairs], times, method="slerp")
+    rot = np.degrees(quat_angle(rs, rb))  # (tracks, m)
+    pos = np.linalg.norm(ts - tb, axis=-1)
+    for key, values in (("rot", rot), ("pos", pos)):
+        j, i = np.unravel_index(int(np.argmax(values)), values.shape)
+        out["maxRotDeg" if key == "rot" else "maxPos"] = float(values[j, i])
+        out[key + "Track"], out[key + "Time"] = pairs[j][0].label, float(times[i])
+    return out

@@ -136,3 +136,18 @@ def test_every_command_help_has_examples_and_diff_defines_its_measures():
     diff_help = " ".join(run_cli(["diff", "--help"]).stdout.decode().split())
     for word in ("rot, the angle (degrees)", "pos, the distance", "scale, the largest", "shell (--shell R)"):
         assert word in diff_help
+
+
+def _fidelity(tmp_path, *args):
+    result = run_cli(["resample", ARM, "-o", tmp_path / "f.json", "--report", "-", *args])
+    assert result.code == 0, result.stderr
+    return json.loads(result.stdout)["fidelity"]
+
+
+def test_report_fidelity_is_zero_when_the_bake_plays_back_exactly_and_shrinks_quadratically(tmp_path):
+    # arm.json: constant-rate turn about one axis and a straight line: slerp samples replay it exactly
+    exact = _fidelity(tmp_path, "--fps", "4", "--method", "slerp")
+    assert exact["maxRotDeg"] < 1e-9 and exact["maxPos"] < 1e-12
+    # screw motion moves on an arc; its slerp/linear playback cuts chords: error ~ step^2
+    coarse, fine = (_fidelity(tmp_path, "--fps", f, "--method", "screw")["maxPos"] for f in ("4", "8"))
+    assert coarse > 1e-3 and 3.5 < coarse / fine < 4.5
