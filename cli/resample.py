@@ -98,8 +98,13 @@ def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_fo
         sampling = {k: kw[k] for k in SAMPLING}
         pairs = targets(keybake.expand_inputs(inputs), output, out_dir, input_format, output_format)
         check_report(report, [dst for _, dst in pairs])
+        created = bool(out_dir) and not os.path.isdir(out_dir)
         prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format)
         options = job_options(s, input_format, output_format, select, flatten, fidelity=bool(report), **sampling)
-        run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
-                  dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,
-                  report_dest=report)
+        try:
+            run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
+                      dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,
+                      report_dest=report)
+        finally:  # a failed batch leaves no trace, not even the --out-dir it made
+            if created and os.path.isdir(out_dir) and not os.listdir(out_dir):
+                os.rmdir(out_dir)
