@@ -187,7 +187,7 @@ GLOBAL_FLAGS = (
 common_options = _compose(*(click.option(*flags, is_flag=True, callback=_or_global, help=text)
                             for flags, text in GLOBAL_FLAGS))
 
-global_options = _compose(*(click.option(*flags, is_flag=True, help=text + " (also after the command)")
+global_options = _compose(*(click.option(*flags, is_flag=True, help=text[:-1] + "; also after the command.")
                             for flags, text in GLOBAL_FLAGS))
 
 report_option = click.option(
