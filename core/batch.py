@@ -310,10 +310,22 @@ def batch(jobs, executor=None, *, strict: bool = False, fail_fast: bool = False,
 
 
 def _run_on(executor, jobs, results, strict, dry_run, fail_fast, progress) -> None:
-    from concurrent.futures import FIRST_COMPLETED, wait
-
     futures = {executor.submit(run_job, job, strict=strict, dry_run=dry_run): i for i, job in enumerate(jobs)}
     pending = set(futures)
+    try:
+        _collect(futures, pending, results, fail_fast, progress)
+    except BaseException:  # Ctrl-C, SIGTERM: jobs still running would leave staged files behind
+        for f in futures:
+            f.cancel()
+        for f in futures:
+            with contextlib.suppress(BaseException):
+                results[futures[f]] = f.result()
+        raise
+
+
+def _collect(futures, pending, results, fail_fast, progress) -> None:
+    from concurrent.futures import FIRST_COMPLETED, wait
+
     while pending:
         done, pending = wait(pending, return_when=FIRST_COMPLETED)
         for f in done:

@@ -175,3 +175,26 @@ def test_readme_batch_example_runs_verbatim(tmp_path):
             assert report["ok"] is True and report["outputs"], line
     assert sorted(os.listdir(tmp_path / "baked")) == ["arm.json", "trs.usda"]
     assert not os.path.exists(tmp_path / "baked-usd")  # the dry run wrote nothing, made no folder
+
+
+def test_sigterm_during_a_parallel_batch_leaves_no_output_and_no_temporary_file(tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from errorcases import keybake_command
+
+    shots = _shots(str(tmp_path / "shots"), 4)
+    out = tmp_path / "baked"
+    p = subprocess.Popen(keybake_command() + ["resample", shots, "--out-dir", str(out), "--jobs", "2",
+                                              "--fps", "1000000", "--max-samples", "100000000", "-q"],
+                         stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (out.exists()):  # the batch has started
+        time.sleep(0.05)
+    time.sleep(0.5)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode != 0
+    assert not out.exists() or os.listdir(out) == []
+    assert not _leftovers(shots)
