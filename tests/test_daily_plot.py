@@ -73,3 +73,25 @@ def test_missing_matplotlib_names_the_extra(tmp_path, monkeypatch):
     assert result.code == 2
     assert result.stderr.strip() == ('keybake: error: plotting needs matplotlib; expected it installed: '
                                      'pip install "keybake[plot]"')
+
+
+def test_plot_fps_and_method_choose_the_curve_samples():
+    from keybake.plot import curves
+
+    anim = keybake.load(ARM)
+    c = curves(anim.tracks[0], anim, fps=10)  # 24 time codes at 24/s: 1 s at 10 samples/s, plus the key at 12
+    np.testing.assert_allclose(c["t"], np.sort(np.append(np.arange(11) * 2.4, 12.0)), atol=1e-9)
+    screw = curves(anim.tracks[0], anim, method="screw", fps=10)
+    assert np.abs(screw["translate"][:, 2]).max() > 0.1  # the screw's arc leaves the line slerp keeps
+    assert np.abs(c["translate"][:, 2]).max() == 0.0
+
+
+def test_plot_report_names_inputs_and_the_image(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "c.png"
+    result = run_cli(["plot", ARM, "-o", out, "--report", "-", "--channels", "translate"])
+    assert result.code == 0, result.stderr
+    import json
+
+    report = json.loads(result.stdout)
+    assert report["command"] == "plot" and report["inputs"] == [ARM] and report["outputs"] == [str(out)]

@@ -151,3 +151,13 @@ def test_report_fidelity_is_zero_when_the_bake_plays_back_exactly_and_shrinks_qu
     # screw motion moves on an arc; its slerp/linear playback cuts chords: error ~ step^2
     coarse, fine = (_fidelity(tmp_path, "--fps", f, "--method", "screw")["maxPos"] for f in ("4", "8"))
     assert coarse > 1e-3 and 3.5 < coarse / fine < 4.5
+
+
+def test_convert_dry_run_and_flatten(tmp_path):
+    out = tmp_path / "trs.usda"
+    dry = run_cli(["convert", TRS, "-o", out, "--flatten", "--dry-run", "--report", "-"])
+    assert dry.code == 0 and not out.exists()
+    assert json.loads(dry.stdout)["outputs"] == [str(out)]
+    assert run_cli(["convert", TRS, "-o", out, "--flatten"]).code == 0
+    assert run_cli(["convert", TRS, "-o", tmp_path / "ref.usda", "--usd-layout", "flatten"]).code == 0
+    assert out.read_bytes() == (tmp_path / "ref.usda").read_bytes()
