@@ -79,9 +79,9 @@ def test_plot_fps_and_method_choose_the_curve_samples():
     from keybake.plot import curves
 
     anim = keybake.load(ARM)
-    c = curves(anim.tracks[0], anim, fps=10)  # 24 time codes at 24/s: 1 s at 10 samples/s, plus the key at 12
-    np.testing.assert_allclose(c["t"], np.sort(np.append(np.arange(11) * 2.4, 12.0)), atol=1e-9)
-    screw = curves(anim.tracks[0], anim, method="screw", fps=10)
+    c = curves(anim.tracks[0], anim, fps=7)  # 24 time codes at 24/s: 1 s at 7 samples/s, plus the key at 12
+    np.testing.assert_allclose(c["t"], np.sort(np.append(np.arange(8) * 24 / 7, 12.0)), atol=1e-9)
+    screw = curves(anim.tracks[0], anim, method="screw", fps=7)
     assert np.abs(screw["translate"][:, 2]).max() > 0.1  # the screw's arc leaves the line slerp keeps
     assert np.abs(c["translate"][:, 2]).max() == 0.0
 
