@@ -8,6 +8,7 @@ import click
 import keybake
 from keybake.formats import FORMATS, batch_target
 from keybake.report import RunReport
+from keybake.world import SPACES, check_world_output
 
 from .options import (FLATTEN, FormatCommand, batch_options, common_options, dry_run_option, input_options, output_options,
                       report_option, sampling_options)
@@ -75,12 +76,14 @@ def job_options(s, input_format, output_format, select, flatten=False, **extra) 
 @output_options
 @batch_options
 @sampling_options
+@click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
+              help="local: each track's own transform; world: composed through every ancestor (JSON output).")
 @input_options
 @report_option
 @dry_run_option
 @common_options
-def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_format, output_format, select, report,
-            dry_run, **kw):
+def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_format, output_format, select, space,
+            report, dry_run, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     INPUT may be files, folders (their animation files) and quoted globs
@@ -98,9 +101,13 @@ def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_fo
         sampling = {k: kw[k] for k in SAMPLING}
         pairs = targets(keybake.expand_inputs(inputs), output, out_dir, input_format, output_format)
         check_report(report, [dst for _, dst in pairs])
+        if space == "world":
+            for _, dst in pairs:
+                check_world_output(dst, output_format)
         created = bool(out_dir) and not os.path.isdir(out_dir)
         prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format)
-        options = job_options(s, input_format, output_format, select, flatten, fidelity=bool(report), **sampling)
+        options = job_options(s, input_format, output_format, select, flatten, fidelity=bool(report) and space == "local",
+                              space=space, **sampling)
         try:
             run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
                       dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,

@@ -14,6 +14,7 @@ Job options (all optional): the keywords of :func:`keybake.resample`
 (``fps``, ``method`` …), ``input_format``, ``output_format``, ``select``,
 ``reader_options`` and ``writer_options`` (dicts of format options),
 ``resample=False`` to copy keys unchanged (``convert``), and
+``space="world"`` to bake world-space tracks (:func:`keybake.world`), and
 ``fidelity=True`` to measure how far each bake strays from its source
 (:func:`keybake.report.bake_fidelity`, in :attr:`JobResult.fidelity`).
 """
@@ -38,7 +39,7 @@ __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "
 
 #: The option names a job takes besides the resample keywords.
 JOB_OPTIONS = frozenset({"input_format", "output_format", "select", "reader_options", "writer_options", "resample",
-                         "fidelity"})
+                         "fidelity", "space"})
 
 _GLOB_CHARS = set("*?[")
 
@@ -172,6 +173,18 @@ def _stage(animation, output: str, output_format, writer_options: dict) -> str:
     return tmp
 
 
+def _bake(opts: dict):
+    """:func:`keybake.resample`, or :func:`keybake.world` for ``space="world"``."""
+    space = opts.get("space") or "local"
+    if space == "world":
+        from .world import world  # world imports the USD machinery it composes with
+
+        return world
+    if space != "local":
+        raise KeybakeError(f"expected one of local, world, got {space!r}", param="space")
+    return resample
+
+
 def _in_place(path: str) -> bool:
     """Stdout, or a destination that is not a regular file (``/dev/full``, a FIFO): written at commit, not staged."""
     if path == "-":
@@ -197,7 +210,7 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             sampling, opts = _split_options(dict(options or {}))
             anim = load(src, opts.get("input_format"), select=opts.get("select") or None,
                         **(opts.get("reader_options") or {}))
-            baked = resample(anim, **sampling) if opts.get("resample", True) else anim
+            baked = _bake(opts)(anim, **sampling) if opts.get("resample", True) else anim
             result.tracks = len(anim.tracks)
             result.keys_in = sum(t.key_count for t in anim.tracks)
             result.keys_out = sum(t.key_count for t in baked.tracks)

@@ -92,7 +92,7 @@ def test_fail_fast_stops_at_the_first_failure(tmp_path):
     report = json.loads(result.stdout)
     assert [f["ok"] for f in report["files"]] == [False, False, False, False]
     assert all("not run" in f["error"] for f in report["files"][1:])
-    assert os.listdir(tmp_path / "baked") == []
+    assert not os.path.exists(tmp_path / "baked")  # the --out-dir it created is removed again
 
 
 def test_jobs_2_writes_the_same_bytes_as_jobs_1(tmp_path):
