@@ -70,18 +70,15 @@ def command(a, b, method, rot_tol, pos_tol, scale_tol, shell, mesh, dist_tol, as
                                 scale_tol=scale_tol, dist_tol=dist_tol, shell=shell, mesh_points=points)
         different = any(d.different for d in diffs)
         if report:
-            run = RunReport("diff").set(inputs=[a, b], different=different, warnings=list(s.warnings),
-                                        tracks=[d.as_dict() for d in diffs],
-                                        keysIn=sum(d.keys_a for d in diffs), keysOut=sum(d.keys_b for d in diffs),
-                                        samples=max((d.samples for d in diffs), default=0))
-            if report == "-":
-                emit_report(run, report)
-                as_json = None  # stdout holds the report
-            else:
-                emit_report(run, report)
-        if as_json:
+            emit_report(RunReport("diff").set(inputs=[a, b], different=different, warnings=list(s.warnings),
+                                              tracks=[d.as_dict() for d in diffs],
+                                              keysIn=sum(d.keys_a for d in diffs), keysOut=sum(d.keys_b for d in diffs),
+                                              samples=max((d.samples for d in diffs), default=0)), report)
+        if report == "-":
+            pass  # stdout holds the report
+        elif as_json:
             click.echo(json.dumps({"different": different, "tracks": [d.as_dict() for d in diffs]}, indent=2))
-        elif as_json is not None:
+        else:
             if not s.quiet:
                 for d in diffs:
                     click.echo(_format_diff(d))
