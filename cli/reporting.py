@@ -154,7 +154,8 @@ def run_batch(s, jobs, *, n_jobs: int = 1, fail_fast: bool = False, dry_run: boo
     command's error); several print the table and exit 2 naming how many failed.
     """
     with progress_bar(len(jobs), quiet=s.quiet) as update:
-        executor = _executor(n_jobs, len(jobs))
+        # worker processes get no stdin: a batch reading '-' bakes here, one file at a time
+        executor = None if any(str(j[0]) == "-" for j in jobs) else _executor(n_jobs, len(jobs))
         try:
             result = keybake.batch(jobs, executor, strict=s.strict, fail_fast=fail_fast, dry_run=dry_run,
                                    check=False, progress=update)

@@ -198,3 +198,11 @@ def test_sigterm_during_a_parallel_batch_leaves_no_output_and_no_temporary_file(
     assert p.returncode != 0
     assert not out.exists() or os.listdir(out) == []
     assert not _leftovers(shots)
+
+
+def test_stdin_in_a_parallel_batch_is_read(tmp_path):
+    with open(ARM, "rb") as f:
+        data = f.read()
+    result = run_cli(["resample", "-", ARM, "--out-dir", tmp_path, "--jobs", "2", "-q"], input=data)
+    assert result.code == 0, result.stderr
+    assert (tmp_path / "stdin.json").read_bytes() == (tmp_path / "arm.json").read_bytes() == _expected(ARM, tmp_path)
