@@ -7,7 +7,7 @@ import click
 
 import keybake
 
-from . import convert, diff, inspect, plot, resample, schema, skin
+from . import convert, diff, inspect, plot, reduce, resample, schema, skin
 from .flags import flag_of
 from .options import global_options
 from .registry import RegistryGroup, register_command
@@ -40,6 +40,7 @@ register_command(resample.command)
 register_command(convert.command)
 register_command(inspect.command)
 register_command(diff.command)
+register_command(reduce.command)
 register_command(schema.command)
 register_command(skin.command)
 register_command(plot.command)

@@ -78,12 +78,15 @@ def job_options(s, input_format, output_format, select, flatten=False, **extra) 
 @sampling_options
 @click.option("--space", type=click.Choice(SPACES), default="local", show_default=True,
               help="local: each track's own transform; world: composed through every ancestor (JSON output).")
+@click.option("--reduce", "tolerance", type=float, default=None, metavar="D",
+              help="Then keep the fewest keys within D of the bake (keybake reduce, world space, default shell; "
+                   "constant channels written once).")
 @input_options
 @report_option
 @dry_run_option
 @common_options
 def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_format, output_format, select, space,
-            report, dry_run, **kw):
+            tolerance, report, dry_run, **kw):
     """Bake INPUT at new sample times with rotation-correct interpolation.
 
     INPUT may be files, folders (their animation files) and quoted globs
@@ -107,7 +110,7 @@ def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_fo
         created = bool(out_dir) and not os.path.isdir(out_dir)
         prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format)
         options = job_options(s, input_format, output_format, select, flatten, fidelity=bool(report) and space == "local",
-                              space=space, **sampling)
+                              space=space, reduce=tolerance, **sampling)
         try:
             run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,
                       dry_run=dry_run, report=RunReport("resample", dry_run=dry_run) if report else None,

@@ -14,7 +14,8 @@ Job options (all optional): the keywords of :func:`keybake.resample`
 (``fps``, ``method`` …), ``input_format``, ``output_format``, ``select``,
 ``reader_options`` and ``writer_options`` (dicts of format options),
 ``resample=False`` to copy keys unchanged (``convert``), and
-``space="world"`` to bake world-space tracks (:func:`keybake.world`), and
+``reduce=D`` to keep the fewest keys within D of the bake
+(:func:`keybake.reduce.reduce_with_report`), ``space="world"`` to bake world-space tracks (:func:`keybake.world`), and
 ``fidelity=True`` to measure how far each bake strays from its source
 (:func:`keybake.report.bake_fidelity`, in :attr:`JobResult.fidelity`).
 """
@@ -39,7 +40,7 @@ __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "
 
 #: The option names a job takes besides the resample keywords.
 JOB_OPTIONS = frozenset({"input_format", "output_format", "select", "reader_options", "writer_options", "resample",
-                         "fidelity", "space"})
+                         "fidelity", "space", "reduce"})
 
 _GLOB_CHARS = set("*?[")
 
@@ -185,6 +186,19 @@ def _bake(opts: dict):
     return resample
 
 
+def _reduced(baked, opts: dict, sampling: dict, writer_options: dict, dst: str):
+    """``reduce=D``: the fewest keys within D of the bake (:func:`keybake.reduce.reduce_with_report`), written sparse
+    when the output format has a ``sparse`` option (constant channels once)."""
+    from .reduce import reduce_with_report
+
+    reduced = reduce_with_report(baked, tolerance=opts["reduce"],
+                                 method=sampling.get("method", RESAMPLE_DEFAULTS["method"])).animation
+    fmt = format_for(None if dst == "-" else dst, opts.get("output_format"), role="output")
+    if any(o.name == "sparse" for o in fmt.options("output")):
+        writer_options.setdefault("sparse", True)
+    return reduced, writer_options
+
+
 def _in_place(path: str) -> bool:
     """Stdout, or a destination that is not a regular file (``/dev/full``, a FIFO): written at commit, not staged."""
     if path == "-":
@@ -211,6 +225,9 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             anim = load(src, opts.get("input_format"), select=opts.get("select") or None,
                         **(opts.get("reader_options") or {}))
             baked = _bake(opts)(anim, **sampling) if opts.get("resample", True) else anim
+            writer_options = dict(opts.get("writer_options") or {})
+            if opts.get("reduce") is not None:
+                baked, writer_options = _reduced(baked, opts, sampling, writer_options, str(dst))
             result.tracks = len(anim.tracks)
             result.keys_in = sum(t.key_count for t in anim.tracks)
             result.keys_out = sum(t.key_count for t in baked.tracks)
@@ -218,13 +235,13 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             if opts.get("fidelity") and opts.get("resample", True):
                 result.fidelity = bake_fidelity(anim, baked, sampling.get("method", RESAMPLE_DEFAULTS["method"]))
             if _in_place(str(dst)):
-                check_output(str(dst), opts.get("output_format"), **(opts.get("writer_options") or {}))
+                check_output(str(dst), opts.get("output_format"), **writer_options)
                 result.animation = baked
             elif not dry_run:
-                result.staged = _stage(baked, str(dst), opts.get("output_format"), opts.get("writer_options") or {})
+                result.staged = _stage(baked, str(dst), opts.get("output_format"), writer_options)
             else:  # what the write would check, except the folder (a dry run creates no --out-dir)
                 fmt = format_for(str(dst), opts.get("output_format"), role="output")
-                resolve_options(fmt, opts.get("writer_options") or {}, "output", str(dst))
+                resolve_options(fmt, writer_options, "output", str(dst))
         result.warnings = [w.message for w in caught if isinstance(w.message, KeybakeWarning)]
         result.ok = True
     except (KeybakeError, KeybakeWarning) as e:
