@@ -18,7 +18,8 @@ from keybake.resample import RESAMPLE_DEFAULTS
 from keybake.sampling import EXTRAPOLATIONS
 
 __all__ = ["RegistryChoice", "FormatCommand", "format_params", "common_options", "input_options",
-           "output_options", "sampling_options", "diff_options", "method_option", "MethodType"]
+           "output_options", "sampling_options", "diff_options", "method_option", "MethodType",
+           "global_options", "report_option", "dry_run_option", "batch_options"]
 
 
 def _compose(*decorators):
@@ -172,23 +173,56 @@ def method_option(lead: str, default: str):
     return apply
 
 
-common_options = _compose(
-    click.option("-q", "--quiet", is_flag=True, help="Print no warnings or progress."),
-    click.option("--debug", is_flag=True, help="Show tracebacks on errors."),
-    click.option("--strict", is_flag=True, help="Treat warnings as errors (exit 2, nothing written)."),
+def _or_global(ctx, param, value):
+    """A flag given before the subcommand (``keybake -q resample …``) counts as given after it."""
+    root = ctx.find_root()
+    return bool(value) or (root is not ctx and bool(root.params.get(param.name)))
+
+
+#: -q/--debug/--strict: the group takes them too (cli/main.py), with the same names and help.
+GLOBAL_FLAGS = (
+    (("-q", "--quiet"), "Print no warnings, progress or summary."),
+    (("--debug",), "Show tracebacks on errors."),
+    (("--strict",), "Treat warnings as errors (exit 2, nothing written)."),
 )
+
+common_options = _compose(*(click.option(*flags, is_flag=True, callback=_or_global, help=text)
+                            for flags, text in GLOBAL_FLAGS))
+
+global_options = _compose(*(click.option(*flags, is_flag=True, help=text[:-1] + "; also after the command.")
+                            for flags, text in GLOBAL_FLAGS))
+
+report_option = click.option(
+    "--report", metavar="FILE|-",
+    help="Write a JSON report (inputs, outputs, tracks, samples, keys in/out, warnings, timings) to FILE, '-' for stdout.")
+
+dry_run_option = click.option(
+    "--dry-run", is_flag=True,
+    help="Do everything but write: the bake runs, nothing is written; --report says what would be.")
 
 input_options = _compose(
     click.option("--input-format", type=RegistryChoice(lambda: FORMATS),
                  help=f"Input format (default: by extension; stdin: {STDIO_FORMAT})."),
-    click.option("--select", "select", multiple=True, metavar="GLOB",
-                 help="Only tracks whose prim path matches GLOB (repeatable)."),
+    click.option("--select", "--mask", "select", multiple=True, metavar="PATTERN",
+                 help="Only tracks matching PATTERN (repeatable): a glob on the prim path, PATH[JOINT] for a "
+                      "SkelAnimation joint, PATH/** for a prim and its descendants. --mask as in usdcat."),
 )
+
+def output_format_names() -> list:
+    """What --output-format takes: the extensions formats write (``usdc``) not named like a format, then every format."""
+    exts = [e.lstrip(".") for f in FORMATS.values() for e in f.write_extensions]
+    return [e for e in dict.fromkeys(exts) if e not in FORMATS] + list(FORMATS)
+
+
+#: ``--flatten``: the alias of a writer option value (usdcat's flag), for the formats that declare that value.
+FLATTEN = ("usd_layout", "flatten")
 
 output_options = _compose(
     click.option("-o", "--output", metavar="FILE", help="Output file ('-' for stdout)."),
-    click.option("--output-format", type=RegistryChoice(lambda: FORMATS),
-                 help=f"Output format (default: by extension; stdout: {STDIO_FORMAT})."),
+    click.option("--flatten", is_flag=True, help="Same as --usd-layout flatten (usdcat's --flatten)."),
+    click.option("--output-format", type=RegistryChoice(output_format_names),
+                 help=f"Output format, or an extension it writes (usdc): a batch names its outputs with it "
+                      f"(default: by extension; stdout: {STDIO_FORMAT})."),
 )
 
 _R = RESAMPLE_DEFAULTS
@@ -210,7 +244,8 @@ def _fidelity_tol(ctx, param, value):
 sampling_options = _compose(
     click.option("--fps", type=float, default=_R["fps"],
                  help="Samples per second (default: the source's framesPerSecond); also the output's framesPerSecond."),
-    click.option("--step", type=float, default=_R["step"], help="Time codes between samples (instead of --fps)."),
+    click.option("--step", "--sample-by", type=float, default=_R["step"],
+                 help="Time codes between samples (instead of --fps); --sample-by as in Maya's bakeResults."),
     click.option("--times", callback=_float_list, default=_R["times"], metavar="LIST",
                  help="Explicit comma-separated sample times."),
     click.option("--start", type=float, default=_R["start"], help="First sample time (default: source start, else first key)."),
@@ -244,3 +279,12 @@ diff_options = _compose(
 )
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+
+batch_options = _compose(
+    click.option("--out-dir", type=click.Path(file_okay=False),
+                 help="Bake every input into this folder (created if missing), keeping base names; see docs/batch.md."),
+    click.option("--parents", is_flag=True, help="Create missing parent folders of -o FILE."),
+    click.option("-j", "--jobs", type=click.IntRange(min=0), default=1, show_default=True,
+                 help="Files baked in parallel processes (0: one per core)."),
+    click.option("--fail-fast", is_flag=True, help="Stop at the first failing file (nothing is written either way)."),
+)

@@ -71,6 +71,13 @@ class _Located:
         return _PLACEHOLDER.sub(lambda m: (flag_for(m[1]) if flag_for else m[1]) if m[1] in self.mentions else m[0],
                                 self.template)
 
+    def append(self, text: str):
+        """Add ``text`` to WHAT (a detail the catching layer knows); return self."""
+        self.template += text
+        self.what += text
+        self.args = (self.what,)
+        return self
+
     def with_context(self, **fields):
         """Fill in any of ``file`` and the location fields not already known; return self."""
         for name, value in fields.items():

@@ -189,9 +189,9 @@ def test_report_and_inspect_json_carry_the_fidelity_figures(tmp_path):
     out, rep = tmp_path / "o.usda", tmp_path / "report.json"
     result = CliRunner().invoke(cli, ["resample", fid("spin5.usda"), "-o", str(out), "--report", str(rep)])
     assert result.exit_code == 0, result.output
-    (bake,) = json.loads(rep.read_text())["bakes"]
+    (bake,) = json.loads(rep.read_text())["files"]
     assert bake["input"] == fid("spin5.usda") and bake["tracks"] == 1
-    (entry,) = bake["fidelity"]["tracks"]
+    (entry,) = bake["sourceFidelity"]["tracks"]
     assert entry["track"] == "/Top" and entry["maxRotDeg"] > 179 and entry["exceeds"]
     shown = CliRunner().invoke(cli, ["inspect", "--json", fid("spin5.usda")])
     assert shown.exit_code == 0, shown.output
