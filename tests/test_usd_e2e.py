@@ -19,6 +19,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
+from helpers import exact_grid
 from usdhelpers import (GOLDEN, POS_TOL, ROT_TOL_DEG, assert_transforms_close, bake_json, fx, load_cases,
                         open_baked, run, split, tracks_by_key, transform_errors, trs_matrices, usd_key_times,
                         usd_local, validation_errors)
@@ -38,16 +39,17 @@ CASE_TOL = {"trs": (ROT_TOL_DEG, POS_TOL), "euler": (ROT_TOL_DEG, POS_TOL), "piv
             "matrix": (1e-9, 1e-9), "nested": (ROT_TOL_DEG, POS_TOL), "offset": (ROT_TOL_DEG, POS_TOL),
             "fps48": (USD_QUATF_MATRIX_DEG, POS_TOL), "skel": (ROT_TOL_DEG, POS_TOL),
             "pivot_cubic": (ROT_TOL_DEG, POS_TOL), "pivot_screw_spline": (ROT_TOL_DEG, POS_TOL),
-            "pivot_squad": (ROT_TOL_DEG, POS_TOL)}
+            "pivot_squad": (ROT_TOL_DEG, POS_TOL),
+            "spline_source": (1e-9, 1e-9), "spin5_source": (1e-9, 1e-9)}
 
 
 def stage_of(name: str) -> Usd.Stage:
     return Usd.Stage.Open(fx(f"{name}.usda"))
 
 
-def expected_times(start: float, end: float, step: float) -> list:
-    """t_k = start + k·Δ, by multiplication (SPEC §5)."""
-    return [start + k * step for k in range(int(np.floor((end - start) / step + 1e-9)) + 1)]
+def expected_times(start: float, end: float, step) -> list:
+    """t_k = start + k·Δ exactly, rounded once, plus the end when the grid misses it (issue 9 §7)."""
+    return exact_grid(start, end, step).tolist()
 
 
 # --------------------------------------------------------------------------
@@ -161,7 +163,8 @@ def oracle_hinge_spline(stage, track):
 
 ORACLES = {"trs": oracle_usd_eval, "euler": oracle_usd_eval, "pivot": oracle_usd_eval, "matrix": oracle_screw,
            "nested": oracle_usd_eval, "offset": oracle_usd_eval, "fps48": oracle_usd_eval,
-           "pivot_cubic": oracle_cubic, "pivot_screw_spline": oracle_hinge_spline, "pivot_squad": oracle_squad}
+           "pivot_cubic": oracle_cubic, "pivot_screw_spline": oracle_hinge_spline, "pivot_squad": oracle_squad,
+           "spline_source": oracle_usd_eval, "spin5_source": oracle_usd_eval}
 
 
 def assert_xform_case(case, stage_in, doc):
@@ -238,13 +241,13 @@ def test_golden_case_matches_oracle(tmp_path, case, source):
 # method-specific claims
 # --------------------------------------------------------------------------
 
-def test_trs_slerp_equals_usd_at_60fps_and_times_are_multiplied(tmp_path):
+def test_trs_slerp_equals_usd_at_60fps_and_times_are_correctly_rounded(tmp_path):
     """USD slerps orient (shortest arc, despite the sign-flipped key) and lerps translate/scale."""
     stage = stage_of("trs")
     doc = bake_json(fx("trs.usda"), str(tmp_path / "b.json"), ["--fps", "60", "--method", "slerp"])
     (track,) = doc["tracks"]
     assert track["times"] == expected_times(0.0, 48.0, 24 / 60) and len(track["times"]) == 121
-    assert track["times"][3] == 3 * 0.4 == 1.2000000000000002  # multiplied, not accumulated
+    assert track["times"][3] == 1.2 != 3 * 0.4  # the exact 3·24/60, rounded once (issue 9 §7), not multiplied
     assert_transforms_close(trs_matrices(track), usd_local(stage, "/World/Box", track["times"]), label="trs")
 
 
