@@ -153,7 +153,7 @@ def test_times_outside_the_range_are_named_in_a_warning(tmp_path):
     result = run_cli(["resample", "in.json", "-o", "-", "--times=-3,0,5,100"], cwd=str(tmp_path))
     assert result.code == 0, result.stderr
     assert result.stderr.splitlines() == [
-        "keybake: warning: --times: 2 sample time(s) outside [0, 24] dropped: -3, 100"]
+        "keybake: warning: in.json: --times: 2 sample time(s) outside [0, 24] dropped: -3, 100"]
     assert orjson.loads(result.stdout)["tracks"][0]["times"] == [0.0, 5.0]
     strict = run_cli(["resample", "in.json", "-o", "out.json", "--times=-3,0,5,100", "--strict"], cwd=str(tmp_path))
     assert_one_error(strict, "--times: 2 sample time(s) outside [0, 24] dropped: -3, 100")
