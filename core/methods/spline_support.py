@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from ..errors import KeybakeError
+
 __all__ = [
     "c_functions", "jacobian_coefficients", "RaggedBlockTridiagonal", "not_a_knot_coefficients",
     "interval_lengths", "track_of_key", "rotvec_from_quat", "quat_from_rotvec", "skew",
@@ -232,7 +234,11 @@ class RaggedBlockTridiagonal:
         for j, rows in enumerate(self.steps):
             lo = lower[rows]
             d = diag[rows] if j == 0 else diag[rows] - lo @ c_prev[: len(rows)]
-            inv = np.linalg.inv(d)
+            try:
+                inv = np.linalg.inv(d)
+            except np.linalg.LinAlgError:  # key intervals too uneven for doubles (found by fuzzing: 1 ulp next to 1e299)
+                raise KeybakeError("the spline's system of key intervals is singular (key times too uneven for "
+                                   "doubles); expected key times whose intervals doubles resolve", param="method") from None
             c_prev = inv @ upper[rows]
             self.step_lower.append(lo)
             self.step_inv.append(inv)
