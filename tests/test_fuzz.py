@@ -275,6 +275,11 @@ def check_document(doc):
 
 @FUZZ
 @given(doc=documents(), method=st.sampled_from(METHODS), fps=st.sampled_from([None, 24, 7.5, 1000]))
+# found by fuzzing: keys 1.7e-18 apart made the cubic spline's Newton fallback solve singular (LinAlgError)
+@example(doc={"format": "keybake", "version": 1, "tracks": [{
+    "name": "/World/T0", "times": [0.0078125, 0.007812500000000002, 1.0078125, 2.0078125],
+    "rotation": [[0.0, 0.0, 0.5, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.5, 1.0], [0.0, 0.0, 0.0, 1.0]]}]},
+    method="cubic", fps=None)
 def test_fuzz_valid_documents(doc, method, fps):
     load_and_bake(doc_bytes(doc), method, fps)
 

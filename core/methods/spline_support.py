@@ -205,6 +205,16 @@ def interval_lengths(times, offsets):
     return dt, valid
 
 
+def _block_inverse(d):
+    """(n, 3, 3) inverses; a singular block (keys ~1e-18 apart, a degenerate Newton step) gets its
+    pseudo-inverse instead, so that one track's iteration fails to converge (and falls back, with a
+    warning) rather than every track of the solve raising."""
+    try:
+        return np.linalg.inv(d)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(d)
+
+
 class RaggedBlockTridiagonal:
     """Independent block-tridiagonal systems, one per track, factored together.
 
@@ -232,7 +242,7 @@ class RaggedBlockTridiagonal:
         for j, rows in enumerate(self.steps):
             lo = lower[rows]
             d = diag[rows] if j == 0 else diag[rows] - lo @ c_prev[: len(rows)]
-            inv = np.linalg.inv(d)
+            inv = _block_inverse(d)
             c_prev = inv @ upper[rows]
             self.step_lower.append(lo)
             self.step_inv.append(inv)
