@@ -281,3 +281,18 @@ def test_zero_scale_key_is_an_error_at_its_sampler_and_time(tmp_path):
         keybake.load(path)
     assert e.value.file == path and e.value.pointer == "/animations/2/samplers/0/output"
     assert e.value.time == 36.0 and "non-zero scale" in e.value.what
+
+
+def test_method_source_bakes_the_samplers_as_the_specification_plays_them():
+    """keybake.resample(..., method="source") of a glTF file: every sample equals Appendix C's formulas."""
+    anim, _ = load(fx("samplers.gltf"))
+    baked = keybake.resample(anim, fps=60, method="source", fidelity_tol=None)
+    curves = channel_curves(fx("samplers.gltf"))
+    nodes = {v["node"]: k for k, v in anim.metadata["gltf"]["nodes"].items()}
+    for (node, path), (interp, inputs, outputs) in curves.items():
+        track = baked.track(nodes[node])
+        seconds = track.times / anim.time_codes_per_second
+        got = {"translation": track.translation, "rotation": track.rotation[:, [1, 2, 3, 0]], "scale": track.scale}[path]
+        want = np.array([spec_sample(interp, inputs, outputs, x, rotation=path == "rotation") for x in seconds])
+        err = same_rotation(got, want) if path == "rotation" else np.abs(got - want).max(axis=1)
+        assert err.max() <= 1e-6, f"node {node} {path} {interp}: {err.max():.3g}"
