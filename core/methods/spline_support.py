@@ -26,8 +26,6 @@ import math
 
 import numpy as np
 
-from ..errors import KeybakeError
-
 __all__ = [
     "c_functions", "jacobian_coefficients", "RaggedBlockTridiagonal", "not_a_knot_coefficients",
     "interval_lengths", "track_of_key", "rotvec_from_quat", "quat_from_rotvec", "skew",
@@ -207,6 +205,16 @@ def interval_lengths(times, offsets):
     return dt, valid
 
 
+def _block_inverse(d):
+    """(n, 3, 3) inverses; a singular block (keys ~1e-18 apart, a degenerate Newton step) gets its
+    pseudo-inverse instead, so that one track's iteration fails to converge (and falls back, with a
+    warning) rather than every track of the solve raising."""
+    try:
+        return np.linalg.inv(d)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(d)
+
+
 class RaggedBlockTridiagonal:
     """Independent block-tridiagonal systems, one per track, factored together.
 
@@ -234,11 +242,7 @@ class RaggedBlockTridiagonal:
         for j, rows in enumerate(self.steps):
             lo = lower[rows]
             d = diag[rows] if j == 0 else diag[rows] - lo @ c_prev[: len(rows)]
-            try:
-                inv = np.linalg.inv(d)
-            except np.linalg.LinAlgError:  # key intervals too uneven for doubles (found by fuzzing: 1 ulp next to 1e299)
-                raise KeybakeError("the spline's system of key intervals is singular (key times too uneven for "
-                                   "doubles); expected key times whose intervals doubles resolve", param="method") from None
+            inv = _block_inverse(d)
             c_prev = inv @ upper[rows]
             self.step_lower.append(lo)
             self.step_inv.append(inv)
