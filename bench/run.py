@@ -299,7 +299,10 @@ def make_usd_input(path, n_prims, n_keys, frames, seed=7):
 
     end = float(frames - 1)
     times, trans, rot, _ = make_keys(n_prims, n_keys, end, seed=seed)
-    times = np.round(times, 3)  # keys land between frames
+    if n_keys >= frames:  # dense: a key on every frame
+        times = np.tile(np.arange(n_keys, dtype=float), (n_prims, 1))
+    else:
+        times = np.round(times, 3)  # keys land between frames
     times[:, -1] = end
     layer = Sdf.Layer.CreateNew(path)
     layer.timeCodesPerSecond = 24.0
