@@ -5,6 +5,7 @@ import numpy as np
 
 from .errors import KeybakeError
 from .methods import Method, build_keys, build_query, get_method
+from .methods.base import output_buffers
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import MAX_SAMPLES, extrapolate_times, sample_times
@@ -105,8 +106,8 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     if n == 0:  # nothing to evaluate (an animation without tracks)
         return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None
     keys = build_keys(tracks, euler=meth.needs_euler)
-    out_t, out_r, out_s = np.empty((n * m, 3)), np.empty((n * m, 4)), np.empty((n * m, 3))
-    out_e = np.empty((n * m, 3)) if meth.produces_euler else None
+    out_t, out_r, out_s, *out_e = output_buffers((n * m, 3), (n * m, 4), (n * m, 3), *[(n * m, 3)] * meth.produces_euler)
+    out_e = out_e[0] if out_e else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)

@@ -22,7 +22,7 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "unit"]
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "unit", "output_buffers"]
 
 
 @dataclass(frozen=True)
@@ -224,3 +224,24 @@ def lerp_keys(a, q: Query):
 def unit(v):
     """Rows of ``v`` scaled to length 1."""
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def output_buffers(*shapes) -> list:
+    """``np.empty`` arrays of ``shapes`` for a bake's output, backed by ordinary (4 KiB) pages.
+
+    numpy asks the kernel for transparent huge pages on every allocation of
+    4 MiB or more; the first touch of fresh huge pages can trigger direct
+    compaction, which in a fresh process (a CLI run) cost 0.55 s of CPU for
+    240 MB of output against 0.08 s with ordinary pages (bench/kernels.py).
+    Warm processes that already hold free huge pages lose ~0.03 s.  Only the
+    allocation changes; the values written are the same.
+    """
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # numpy < 2 or a build without it: plain allocation
+        return [np.empty(s) for s in shapes]
+    previous = _set_madvise_hugepage(False)
+    try:
+        return [np.empty(s) for s in shapes]
+    finally:
+        _set_madvise_hugepage(previous)
