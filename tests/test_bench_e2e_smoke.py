@@ -1,0 +1,21 @@
+"""bench/e2e.py --size tiny (JSON case) runs its subprocesses, and keybake's CLI output agrees with the
+json + scipy Slerp script's. No timing assertions."""
+from __future__ import annotations
+
+import os
+import sys
+
+BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+
+
+def test_e2e_tiny_json_runs_and_agrees(capsys):
+    sys.path.insert(0, BENCH)
+    try:
+        import e2e
+    finally:
+        sys.path.remove(BENCH)
+    table = e2e.main(["--size", "tiny", "--only", "json"])
+    assert "| json → json CLI" in capsys.readouterr().out
+    (row,) = table.rows
+    assert row["agree"] < 1e-9, row["agree"]
+    assert row["kb_cpu"] > 0 and row["base_cpu"] > 0 and row["kb_rss"] > 0 and row["kb_size"] > 0
