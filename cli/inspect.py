@@ -5,9 +5,12 @@ import json
 
 import click
 
-from keybake.report import inspect_animation
+import keybake
+from keybake.fidelity import measure_fidelity
+from keybake.report import RunReport, inspect_animation
 
-from .options import FormatCommand, common_options, input_options, json_option
+from .options import FormatCommand, common_options, input_options, json_option, report_option
+from .reporting import emit_report
 from .session import session
 
 
@@ -24,16 +27,46 @@ def _print_report(report: dict) -> None:
         click.echo(f"warning: {w}")
 
 
+def _add_fidelity(anim, report: dict) -> None:
+    """Per track, how far the default method departs from the source's own interpolation (tracks with an origin)."""
+    method = keybake.RESAMPLE_DEFAULTS["method"]
+    tol = keybake.RESAMPLE_DEFAULTS["fidelity_tol"]
+    figures = {e["track"]: e for e in measure_fidelity(anim.tracks, method, tol=tol)}
+    for entry in report["tracks"]:
+        label = entry["name"] + (f"[{entry['joint']}]" if entry["joint"] else "")
+        fig = figures.get(label)
+        entry["fidelity"] = None if fig is None else {"method": method, **fig}
+        if fig is not None and fig["exceeds"]:
+            entry["warnings"].append(f"{method} departs from the source's own interpolation by "
+                                     f"{fig['maxRotDeg']:.4g} deg / {max(fig['maxPos'], fig['maxScale']):.4g} units "
+                                     f"near t={fig['time']:g} (--method source follows it)")
+
+
 @click.command("inspect", cls=FormatCommand, roles=("input",))
 @click.argument("input_path", metavar="INPUT")
 @json_option
 @input_options
+@report_option
 @common_options
-def command(input_path, as_json, input_format, select, **kw):
-    """List tracks, key counts, time ranges, sources and warnings."""
+def command(input_path, as_json, input_format, select, report, **kw):
+    """List tracks, key counts, time ranges, sources and warnings.
+
+    \b
+    Examples:
+      keybake inspect shot.usda
+      keybake inspect skel.usda --select '/Root/Anim[hip]' --json | jq '.tracks[].keys'
+      keybake inspect shot.json --report inspect.json
+    """
     with session(**kw) as s:
         anim = s.load(input_path, input_format=input_format, select=select)
-        report = inspect_animation(anim, load_warnings=s.warnings)
+        facts = inspect_animation(anim, load_warnings=s.warnings)
+        _add_fidelity(anim, facts)
+        if report:
+            emit_report(RunReport("inspect").set(inputs=[input_path], warnings=list(s.warnings), tracks=facts["tracks"],
+                                                 keysIn=sum(t["keys"] for t in facts["tracks"])), report)
+            if report == "-":
+                return
+        report = facts
         if as_json:
             click.echo(json.dumps(report, indent=2))
         else:

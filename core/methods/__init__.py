@@ -17,6 +17,7 @@ from .screw import Dlb, Screw
 from .cubic import Cubic
 from .squad import Squad
 from .screw_spline import ScrewSpline
+from .source import Source
 
 __all__ = ["METHODS", "Method", "Keys", "Query", "register_method", "get_method", "build_keys", "build_query"]
 
@@ -53,3 +54,4 @@ for _method in (Slerp(), Nlerp(), Screw(), Dlb(), Euler(), Step()):
 register_method(Cubic())
 register_method(Squad())
 register_method(ScrewSpline())
+register_method(Source())

@@ -2,21 +2,35 @@
 
 Reading
 -------
-* Every ``UsdGeomXformable`` prim with at least one time-sampled xformOp in
-  its ``xformOpOrder`` becomes one track named by its prim path.  Its key
-  times are the union of its ops' time samples in *stage* time (layer offsets
-  and scales applied, which ``UsdAttribute.GetTimeSamples`` already does).
-  The key value is ``GetLocalTransformation(t)`` — so pivots, ``!invert!``
-  ops, ``!resetXformStack!`` and any op order are honoured — transposed to
-  column-vector form and split into T, R, S by
-  :func:`keybake.matrix.trs_from_matrix`.
+* Every ``UsdGeomXformable`` prim with at least one time-sampled or splined
+  xformOp in its ``xformOpOrder`` becomes one track named by its prim path.
+  Its key times are the union of its ops' time samples and spline knot times
+  in *stage* time (layer offsets and scales applied, which
+  ``UsdAttribute.GetTimeSamples`` and ``GetSpline`` already do).  The key
+  value is ``GetLocalTransformation(t)`` — so pivots, ``!invert!`` ops,
+  ``!resetXformStack!``, value blocks (a blocked op contributes nothing) and
+  any op order are honoured — transposed to column-vector form and split
+  into T, R, S by :func:`keybake.matrix.trs_from_matrix`.
+* Each track's ``origin`` (:mod:`.origin`) is OpenUSD's own evaluation at
+  any time: ``--method source`` and the fidelity check use it.  ``source``
+  names the rotation ops and, for splines, ``spline OP (N knots)``.
 * When the prim's only rotation is one rotate op (``rotateXYZ`` … or
   ``rotateX/Y/Z``) the authored angles and order are kept on the track
-  (``euler``, ``euler_order``), provided they reproduce the decomposed
-  rotation (they do not when, e.g., a mirror or an outer non-uniform scale
-  changes the rotation part).
+  (``euler``, ``euler_order``), provided they compose as T·R·S between keys
+  too: only translations and scales uniform in magnitude before the op
+  (a mirror ``scale (-1, 1, 1)`` before it flips the sign of the kept
+  angles, :func:`.checks.euler_signs`), only translations and scales after
+  it, no value block at a key, and they reproduce the decomposed rotation.
 * Every ``UsdSkelAnimation`` becomes one track per joint (``name`` = the
   animation's path, ``joint`` = the joint path).
+* Refused with FILE and WHERE (prim, op): op types OpenUSD does not know,
+  op attributes of the wrong value type (:func:`.checks.vet_ops`), NaN
+  samples, projective matrices, singular key matrices.  Warned once each:
+  OpenUSD diagnostics (e.g. an ``xformOpOrder`` naming a missing op), with
+  the path as the user typed it; animated prims inside instances, which are
+  not baked (an instance proxy cannot be overridden).
+* ``USDC_USE_PREAD=1`` is set (unless already set) so a ``.usdc`` truncated
+  while it is read raises an error instead of SIGBUS.
 
 Quaternions: keybake stores (w, x, y, z); ``Gf.Quat*`` are real-first too,
 but numpy views of ``Vt.Quat*Array`` are (x, y, z, w).  Matrices: keybake is
@@ -28,14 +42,16 @@ import fnmatch
 import os
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
-from ...errors import KeybakeError, warn
-from ...euler import quat_from_euler
-from ...matrix import trs_from_matrix
-from ...model import EULER_ORDERS, Animation, Track
-from ...quaternion import quat_angle
-from .diagnostics import captured_diagnostics, open_stage
+from .diagnostics import captured_diagnostics, clean, forget_warnings, open_stage, warn_once  # first: sets USDC_USE_PREAD
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel  # noqa: E402
+
+from ...errors import KeybakeError, warn  # noqa: E402
+from ...euler import quat_from_euler  # noqa: E402
+from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
+from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
+from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
+from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
 
@@ -88,8 +104,16 @@ def _single_rotate_op(ops):
     return rot[0]
 
 
-def _authored_euler(op, times, rotation):
-    """(euler (n, 3) degrees, order) of ``op`` at ``times`` if it matches ``rotation``."""
+def _authored_euler(op, times, rotation, scale, signs):
+    """(euler (n, 3) degrees, order, rotation, scale) of ``op`` at ``times`` if they give the prim's rotation.
+
+    ``signs`` (n, 3) turn the authored angles into the prim's own rotation
+    (:func:`euler_signs`).  The decomposition may have put a mirror on
+    another axis than the file did (``R·diag(s)`` is also ``(R·H)·diag(F·s)``
+    for a half turn H flipping two axes F); rotation and scale are then
+    re-expressed so that they agree with the angles.  (None, None, rotation,
+    scale) when the angles do not reproduce the rotation.
+    """
     order = _ROTATE_ORDERS[_op_type(op)]
     values = np.array([op.Get(t) for t in times], dtype=np.float64)
     if order in AXIS_SLOT:
@@ -97,58 +121,104 @@ def _authored_euler(op, times, rotation):
         euler[:, AXIS_SLOT[order]] = values.reshape(-1)
     else:
         euler = values.reshape(-1, 3)
-    if np.max(quat_angle(quat_from_euler(euler, order), rotation)) > _EULER_AGREE:
-        return None, None
-    return euler, order
+    euler = euler * signs + 0.0  # + 0.0: no -0 angles
+    want = quat_from_euler(euler, order)
+    best_r, best_s = rotation.copy(), scale.copy()
+    best = quat_angle(want, rotation)
+    for axis in range(3):
+        half = np.zeros(4)
+        half[1 + axis] = 1.0
+        r = quat_multiply(rotation, half)
+        flip = -np.ones(3)
+        flip[axis] = 1.0
+        angle = quat_angle(want, r)
+        better = angle < best
+        best = np.where(better, angle, best)
+        best_r[better], best_s[better] = r[better], (scale * flip)[better]
+    if np.max(best) > _EULER_AGREE:
+        return None, None, rotation, scale
+    return euler, order, quat_make_continuous(best_r), best_s
 
 
-def _authored_signs(ops, times, rotation) -> np.ndarray:
+def _orient_values(ops, times, file: str, path: str) -> dict:
+    """{op name: (n, 4) w-first values or None if blocked at a key} of the orient ops at ``times``.
+
+    A NaN or Inf is refused here, as one in any other op is: OpenUSD
+    normalises an orient quaternion, turning NaN into identity, while in the
+    other ops a NaN reaches the local matrix, which :func:`local_trs` refuses.
+    """
+    out = {}
+    for op in ops:
+        if _op_type(op) != "orient":
+            continue
+        values = [op.Get(t) for t in times]
+        if any(q is None for q in values):  # a value block
+            out[op.GetOpName()] = None
+            values = [q for q in values if q is not None]
+            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64).reshape(-1, 4)
+        else:
+            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64)
+            out[op.GetOpName()] = arr
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            when = [t for t, q in zip(times, (op.Get(t) for t in times)) if q is not None]
+            raise KeybakeError(f"{op.GetOpName()}: expected finite numbers, got NaN or Inf",
+                               file=file, track=path, time=float(when[int(np.flatnonzero(bad)[0])]))
+    return out
+
+
+def _authored_signs(ops, orient: dict, rotation) -> np.ndarray:
     """``rotation`` with the signs of a lone ``orient`` op's authored quaternions.
 
     The decomposed matrices lose the sign; keeping the authored one lets
     ``inspect`` report sign flips in the source.  Unchanged when the orient op
-    is not the prim's only rotation or does not reproduce it.
+    is not the prim's only rotation, is blocked at a key, or does not
+    reproduce it.
     """
     rot = [op for op in ops if _op_type(op) in _ROTATION_OPS]
     if len(rot) != 1 or _op_type(rot[0]) != "orient" or rot[0].IsInverseOp():
         return rotation
-    authored = np.array([[q.GetReal(), *q.GetImaginary()] for q in (rot[0].Get(t) for t in times)], dtype=np.float64)
-    if authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
+    authored = orient.get(rot[0].GetOpName())
+    if authored is None or authored.shape != rotation.shape or np.max(quat_angle(authored, rotation)) > _EULER_AGREE:
         return rotation
     return np.where(np.sum(authored * rotation, axis=1, keepdims=True) < 0, -rotation, rotation)
 
 
-def _xform_track(prim, file: str, parent: str | None) -> Track | None:
-    """The track of one xformable prim, or None when nothing is time-sampled."""
+def _source_text(ops, splines) -> str:
+    rot_names = [op.GetOpName() for op in ops if _op_type(op) in _ROTATION_OPS]
+    text = "usd:" + (",".join(rot_names) if rot_names else "xformOp")
+    if splines:
+        text += " spline " + ",".join(f"{name} ({count} knots)" for name, count in splines)
+    return text
+
+
+def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
+    """The track of one xformable prim, or None when nothing is time-sampled or splined."""
+    path = str(prim.GetPath())
+    vet_ops(prim, file=file)
     xf = UsdGeom.Xformable(prim)
     ops = xf.GetOrderedXformOps()
-    samples = [np.asarray(op.GetTimeSamples(), dtype=np.float64) for op in ops]
-    if not any(s.size for s in samples):
+    times, splines = animated_times(ops)
+    if not times.size:
         return None
-    path = str(prim.GetPath())
-    times = np.unique(np.concatenate(samples))
+    orient = _orient_values(ops, times.tolist(), file, path)
     # One C++ evaluation per key is unavoidable; everything after is one
     # vectorised decomposition for the whole prim.
     rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
-    try:
-        translation, rotation, scale, sheared = trs_from_matrix(np.swapaxes(rows, 1, 2))
-    except KeybakeError as exc:  # the key index of a prim is its time
-        time = None if exc.key is None else float(times[exc.key])
-        exc.channel = exc.key = None
-        raise exc.with_context(file=file, track=path, time=time)
+    translation, rotation, scale, sheared = local_trs(rows, file=file, track=path, times=times)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
         warn(f"shear dropped at {int(sheared.sum())} of {len(times)} keys (the local matrix is not T·R·S)",
              file=file, track=path, time=float(times[first]))
     euler = order = None
     rot_op = _single_rotate_op(ops)
-    if rot_op is not None:
-        euler, order = _authored_euler(rot_op, times.tolist(), rotation)
-    rotation = _authored_signs(ops, times.tolist(), rotation)
-    rot_names = [op.GetOpName() for op in ops if _op_type(op) in _ROTATION_OPS]
-    source = "usd:" + (",".join(rot_names) if rot_names else "xformOp")
+    signs = euler_signs(ops, rot_op, times.tolist()) if rot_op is not None else None
+    if signs is not None:
+        euler, order, rotation, scale = _authored_euler(rot_op, times.tolist(), rotation, scale, signs)
+    rotation = _authored_signs(ops, orient, rotation)
+    origin = UsdXformOrigin(source[0], path, file, stage=source[1])  # source: (file path, open stage)
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
-                 parent=parent, euler=euler, euler_order=order, source=source)
+                 parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
 
 
 def _skel_channel(attr, times, joints, default, width, path, file):
@@ -167,7 +237,7 @@ def _skel_channel(attr, times, joints, default, width, path, file):
     return out
 
 
-def _skel_tracks(prim, file: str, fallback_time: float) -> list[Track]:
+def _skel_tracks(prim, file: str, fallback_time: float, source) -> list[Track]:
     """One track per joint of a UsdSkelAnimation."""
     anim = UsdSkel.Animation(prim)
     path = str(prim.GetPath())
@@ -195,7 +265,8 @@ def _skel_tracks(prim, file: str, fallback_time: float) -> list[Track]:
              track=path, channel="rotations", key=int(j), time=float(times[i]))
     rotation = rotation / norm[..., None]
     return [Track(name=path, joint=joint, times=times, translation=translation[:, j],
-                  rotation=rotation[:, j], scale=scale[:, j], source="usd:SkelAnimation")
+                  rotation=rotation[:, j], scale=scale[:, j], source="usd:SkelAnimation",
+                  origin=UsdJointOrigin(source[0], path, joint, j, file, stage=source[1]))
             for j, joint in enumerate(joints)]
 
 
@@ -235,22 +306,64 @@ def read_usd(path, *, select=None, label=None, **ignored) -> Animation:
     """
     path = str(path)
     file = label or path
+    # a stage cached for unpickled origins holds its layers: drop it, or a
+    # file changed on disk since would be read as it was
+    clear_stage_cache()
+    forget_warnings(path)  # reported again by this read, once (the writer's reopening repeats none)
     stage = open_stage(path, file)
     timing = _stage_timing(stage)
     fallback = timing.get("start_time_code", 0.0)
-    tracks: list[Track] = []
-    names: set = set()
-    with captured_diagnostics():
-        for prim in stage.Traverse():
-            prim_path = str(prim.GetPath())
-            if not _selected(prim_path, select):
-                continue
-            if prim.IsA(UsdSkel.Animation):
-                tracks.extend(_skel_tracks(prim, file, fallback))
-            elif prim.IsA(UsdGeom.Xformable):
-                track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names))
-                if track is not None:
-                    tracks.append(track)
-                    names.add(prim_path)
+    source_file = os.path.abspath(path)
+    try:
+        with captured_diagnostics() as messages:
+            tracks = _traverse(stage, file, select, fallback, (source_file, stage))
+            _warn_instanced(stage, file, select)
+    except Tf.CppException as exc:  # e.g. a .usdc truncated while it is read (USDC_USE_PREAD)
+        raise KeybakeError(f"OpenUSD could not read the file (changed or truncated while read?): "
+                           f"{clean(str(exc).splitlines()[0])}", file=file) from None
+    for text in dict.fromkeys(messages):  # once each, with the path as the user typed it
+        warn_once(path, file, f"OpenUSD: {text.replace(os.path.abspath(path), file)}")
     return Animation(tracks=tracks, metadata=_stage_metadata(stage), source_path=os.path.abspath(path)
                      if label is None else None, **timing)
+
+
+def _traverse(stage, file: str, select, fallback: float, source) -> list[Track]:
+    """The tracks of the stage's animated xformables and SkelAnimations, parents first."""
+    tracks: list[Track] = []
+    names: set = set()
+    for prim in stage.Traverse():
+        prim_path = str(prim.GetPath())
+        if not _selected(prim_path, select):
+            continue
+        if prim.IsA(UsdSkel.Animation):
+            tracks.extend(_skel_tracks(prim, file, fallback, source))
+        elif prim.IsA(UsdGeom.Xformable):
+            track = _xform_track(prim, file, _nearest_track_ancestor(prim_path, names), source)
+            if track is not None:
+                tracks.append(track)
+                names.add(prim_path)
+    return tracks
+
+
+def _is_animated(prim) -> bool:
+    if prim.IsA(UsdSkel.Animation):
+        return True
+    if not prim.IsA(UsdGeom.Xformable):
+        return False
+    return any(op.GetNumTimeSamples() or op.GetAttr().HasSpline() for op in UsdGeom.Xformable(prim).GetOrderedXformOps())
+
+
+def _warn_instanced(stage, file: str, select) -> None:
+    """One warning per prototype whose animated descendants are not baked (instance proxies can't be overridden)."""
+    for proto in stage.GetPrototypes():
+        instances = [str(p.GetPath()) for p in proto.GetInstances()]
+        inside = [p for p in Usd.PrimRange(proto) if p != proto and _is_animated(p)]
+        if not instances or not inside:
+            continue
+        example = instances[0] + str(inside[0].GetPath())[len(str(proto.GetPath())):]
+        if select and not any(_selected(i + str(p.GetPath())[len(str(proto.GetPath())):], select)
+                              for i in instances for p in inside):
+            continue
+        warn(f"{len(inside)} animated prim(s) inside {len(instances)} instance(s) are not baked (e.g. {example}): "
+             f"an instance proxy cannot be overridden; bake the prim the instances reference, or make "
+             f"{instances[0]} not instanceable", file=file, where=instances[0])
