@@ -200,7 +200,7 @@ def build_query(keys: Keys, local_times, tracks=None) -> Query:
 
 
 def lerp(a0, a1, u):
-    """``a0 + u (a1 − a0)`` row-wise, finite for any finite keys.
+    """``a0 + u (a1 − a0)`` row-wise, finite for any finite keys, exactly ``a1`` at u = 1.
 
     Where the difference overflows (1e308 and −1e308: ends of opposite
     sign), ``(1 − u) a0 + u a1`` is used instead, which cannot; the result is
@@ -213,7 +213,11 @@ def lerp(a0, a1, u):
         bad = ~np.isfinite(out)
         if bad.any():
             out = np.where(bad, (1.0 - u) * a0 + u * a1, out)
-    return np.clip(out, np.minimum(a0, a1), np.maximum(a0, a1))
+    out = np.clip(out, np.minimum(a0, a1), np.maximum(a0, a1))
+    ends = u[:, 0] >= 1.0  # a0 + 1·(a1 − a0) is not always a1: the end key, bit for bit
+    if ends.any():
+        out[ends] = a1[ends]
+    return out
 
 
 def lerp_keys(a, q: Query):

@@ -83,3 +83,8 @@ class Dlb(Method):
             out_t[...] = np.ldexp(t, e)
         out_r[...] = rot
         out_s[...] = lerp_keys(keys.scale, query)
+        # the dual-quaternion round trip loses last bits: at the keys themselves give the keys
+        for at_key, index in ((query.u <= 0.0, query.i0), (query.u >= 1.0, query.i1)):
+            if at_key.any():
+                k = index[at_key]
+                out_t[at_key], out_r[at_key] = keys.translation[k], keys.rotation[k] + 0.0  # no -0.0 from sign flips
