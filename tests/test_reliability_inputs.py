@@ -270,7 +270,8 @@ def test_usd_time_codes_per_second_zero_names_the_field(tmp_path):
 
 
 def test_usdc_on_stdin(tmp_path):
-    assert run_cli(["convert", TRS, "-o", str(tmp_path / "trs.usdc")]).code == 0
+    # flattened: an overlay's relative sublayer path would not resolve from stdin's temporary folder
+    assert run_cli(["convert", TRS, "-o", str(tmp_path / "trs.usdc"), "--usd-layout", "flatten"]).code == 0
     data = (tmp_path / "trs.usdc").read_bytes()
     assert data.startswith(b"PXR-USDC")
     ok = run_cli(["inspect", "-", "--input-format", "usd", "--json"], input=data)

@@ -1,4 +1,4 @@
-"""keybake JSON, format version 1 (SPEC §3).
+"""keybake JSON, format version 1 (docs/json-format.md).
 
 Reading validates the document's structure against the shipped JSON Schema
 (``keybake/schema/keybake.schema.json``) and reports the first problem with a
@@ -6,8 +6,9 @@ JSON pointer.  Numeric channels are converted with numpy in one go; only a
 channel that fails that conversion is walked by the schema validator, so a
 large valid file never pays for per-number validation.
 
-Writing is deterministic (same animation, same bytes) and diff-friendly: one
-sample per line, shortest round-trip float text, sign-continuous quaternions.
+Writing (:mod:`keybake.formats.json_write`) is deterministic and diff-friendly;
+text-level checks (encodings, duplicate keys, syntax) are in
+:mod:`keybake.formats.json_text`.
 """
 from __future__ import annotations
 
@@ -27,9 +28,11 @@ from ..errors import KeybakeError, KeybakeWarning, warn
 from ..euler import quat_from_euler
 from ..matrix import trs_from_matrix
 from ..model import Animation, Track
-from ..quaternion import quat_from_axis_angle, quat_make_continuous
+from ..quaternion import quat_from_axis_angle
 from .base import Format, Option
 from .bounded import read_path
+from .json_text import duplicate_key, not_json, pointer as _pointer, syntax_error
+from .json_write import CONSTANT_TOL, dumps_json, write_json  # noqa: F401 (part of this module's API)
 
 __all__ = ["read_json", "write_json", "loads_json", "dumps_json", "schema", "schema_text", "FORMAT"]
 
@@ -53,10 +56,6 @@ def _validator():
     import jsonschema
 
     return jsonschema.Draft202012Validator(schema())
-
-
-def _pointer(parts) -> str:
-    return "/" + "/".join(str(p).replace("~", "~0").replace("/", "~1") for p in parts) if parts else "/"
 
 
 def _describe(error) -> str:
@@ -326,212 +325,15 @@ def loads_json(data: bytes, label: str = "-") -> Animation:
         try:
             doc = orjson.loads(data)
         except orjson.JSONDecodeError as e:
-            raise (_not_json(data, label) or _syntax_error(e, label)) from None
-        duplicate = _duplicate_key(data, doc)
+            raise (not_json(data, label) or syntax_error(e, label)) from None
+        duplicate = duplicate_key(data, doc)
         if duplicate:
             raise duplicate.with_context(file=label)
         return animation_from_dict(doc, label)
 
 
-def _syntax_error(e, label: str) -> KeybakeError:
-    signed = isinstance(e.doc, str) and 0 < e.pos <= len(e.doc) and e.doc[e.pos - 1] == "-" and e.colno > 1
-    return KeybakeError(_syntax_message(e), file=label, where=f"{e.lineno}:{e.colno - signed}")
-
-
-#: Leading bytes of data that is not UTF-8 JSON, and what it is.
-_NOT_JSON = ((b"\x00\x00\xfe\xff", "expected UTF-8 JSON, got UTF-32"), (b"\xff\xfe\x00\x00", "expected UTF-8 JSON, got UTF-32"),
-             (b"\xfe\xff", "expected UTF-8 JSON, got UTF-16"), (b"\xff\xfe", "expected UTF-8 JSON, got UTF-16"),
-             (b"\xef\xbb\xbf", "expected UTF-8 JSON without a byte order mark, got one"))
-
-
-def _not_json(data: bytes, label: str) -> KeybakeError | None:
-    """A clearer refusal than a syntax error for bytes in another encoding or format, or None."""
-    head = bytes(data[:8])
-    if head.startswith(b"PXR-USDC"):
-        return KeybakeError("expected keybake JSON, got binary USD (.usdc) data", file=label, param="input_format")
-    if head.startswith(b"#usda"):
-        return KeybakeError("expected keybake JSON, got USD text (.usda)", file=label, param="input_format")
-    for bom, what in _NOT_JSON:
-        if head.startswith(bom):
-            return KeybakeError(what, file=label, where="1:1")
-    if len(head) >= 2 and (head[0] == 0) != (head[1] == 0):  # ASCII in 16-bit units, no BOM
-        return KeybakeError("expected UTF-8 JSON, got UTF-16", file=label, where="1:1")
-    return None
-
-
-#: A string followed by a colon: a key (or, rarely, an escaped quote inside a
-#: string followed by a colon, which only sends us down the slow path).
-_KEY_END = re.compile(rb'"[ \t\r\n]*:')
-
-
-def _parsed_keys(doc) -> int:
-    """Keys in the objects where keybake JSON has them (top level, tracks, euler)."""
-    if not isinstance(doc, dict):
-        return 0
-    count = len(doc)
-    tracks = doc.get("tracks")
-    for t in tracks if isinstance(tracks, list) else ():
-        if isinstance(t, dict):
-            count += len(t) + (len(t["euler"]) if isinstance(t.get("euler"), dict) else 0)
-    return count
-
-
-class _Pairs(dict):
-    duplicate = None
-
-
-def _pairs(pairs):
-    obj = _Pairs()
-    for k, v in pairs:
-        if k in obj and obj.duplicate is None:
-            obj.duplicate = k
-        obj[k] = v
-    return obj
-
-
-def _duplicate_key(data: bytes, doc) -> KeybakeError | None:
-    """A key given twice in one object, with its pointer, or None.
-
-    orjson keeps the last of duplicate keys silently.  A count of the key
-    ends in the text against the keys parsed finds that cheaply (one regex
-    pass); only when they differ is the document parsed again, keeping the
-    pairs, to say where.
-    """
-    # (a plain count of '":' is not enough: a spaced duplicate '"k" :' would
-    # hide the key it collapsed)
-    if len(_KEY_END.findall(data)) == _parsed_keys(doc):
-        return None
-    try:
-        pairs = json.loads(bytes(data).decode("utf-8"), object_pairs_hook=_pairs)
-    except (RecursionError, ValueError):
-        return None
-    stack = [(pairs, ())]
-    while stack:  # depth first, in document order
-        value, path = stack.pop()
-        if isinstance(value, _Pairs):
-            if value.duplicate is not None:
-                return KeybakeError(f"expected each key once in an object, got {value.duplicate!r} more than once",
-                                    pointer=_pointer(path + (value.duplicate,)))
-            stack.extend(reversed([(v, path + (k,)) for k, v in value.items()]))
-        elif isinstance(value, list) and value and isinstance(value[0], (list, dict)):
-            stack.extend(reversed([(v, path + (i,)) for i, v in enumerate(value)]))
-    return None
-
-
-_NON_FINITE = re.compile(r"-?(NaN|nan|Infinity|infinity|inf|Inf)\b")
-_NUMBER = re.compile(r"-?\d[\d.eE+-]*")
-
-
-def _syntax_message(e) -> str:
-    """orjson's reason, reworded for the non-finite numbers people do write."""
-    msg = e.msg  # orjson's reason, without its "line L column C (char N)"
-    doc = e.doc if isinstance(e.doc, str) else ""
-    pos = e.pos - 1 if 0 < e.pos <= len(doc) and doc[e.pos - 1] == "-" else e.pos  # -Infinity
-    token = _NON_FINITE.match(doc, pos) if doc else None
-    if token:
-        return f"expected a finite number, got {token.group(0)} (JSON has no NaN or Infinity)"
-    if "infinity when parsed" in msg:
-        number = _NUMBER.match(doc, pos)
-        got = number.group(0)[:40] if number else "a number"
-        return f"expected a finite number, got {got} (too large for a double)"
-    if "zero-length" in msg:
-        return "expected a JSON document, got an empty file"
-    if "unexpected end of data" in msg:
-        return "invalid JSON: expected more, got the end of the data (truncated file?)"
-    return f"invalid JSON: {msg}"
-
-
 def read_json(path: str, *, label: str | None = None) -> Animation:
     return loads_json(read_path(path, label or path), label or path)
-
-
-# -- writing ----------------------------------------------------------------
-
-_INDENT = b"\n        "
-
-
-def _rows(a):
-    """Pieces of ``[[..],\n [..]]``, one row per line, shortest round-trip floats (no big copies)."""
-    body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
-    return [b"[" + _INDENT, memoryview(body.replace(b"],[", b"]," + _INDENT + b"["))[1:-1], b"\n      ]"]
-
-
-def _times(a):
-    body = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64) + 0.0, option=orjson.OPT_SERIALIZE_NUMPY)
-    return [b"[" + _INDENT, memoryview(body.replace(b",", b"," + _INDENT))[1:-1], b"\n      ]"]
-
-
-def _scalar(v) -> bytes:
-    return orjson.dumps(float(v) + 0.0 if isinstance(v, float) else v)
-
-
-#: A channel is constant (``sparse``) when every row is within this of the first,
-#: relative to its magnitude (absolute below 1).
-CONSTANT_TOL = 1e-12
-
-
-def _constant(a) -> bool:
-    return bool(np.all(np.abs(a - a[0]) <= CONSTANT_TOL * np.maximum(1.0, np.abs(a[0]))))
-
-
-def _track_pieces(track: Track, sparse: bool = False):
-    """Byte pieces of one track object (joined, they are its text).
-
-    ``sparse`` writes a channel constant over the track as its first row only
-    (the format broadcasts a single row to every key time).
-    """
-    head = [b'"name": ' + orjson.dumps(track.name)]
-    if track.joint:
-        head.append(b'"joint": ' + orjson.dumps(track.joint))
-    if track.parent:
-        head.append(b'"parent": ' + orjson.dumps(track.parent))
-    out = [b"    {\n      " + b",\n      ".join(head)]
-    channels = {"translation": track.translation, "rotation": quat_make_continuous(track.rotation), "scale": track.scale}
-    if sparse:
-        channels = {k: v[:1] if _constant(v) else v for k, v in channels.items()}
-    for name, pieces in ((b"times", _times(track.times)), *((k.encode(), _rows(v)) for k, v in channels.items())):
-        out.append(b',\n      "' + name + b'": ')
-        out.extend(pieces)
-    out.append(b"\n    }")
-    return out
-
-
-def _pieces(animation: Animation, sparse: bool = False):
-    """The document as a sequence of byte pieces (bytes or memoryviews)."""
-    head = {"format": "keybake", "version": 1,
-            "timeCodesPerSecond": animation.time_codes_per_second,
-            "framesPerSecond": animation.frames_per_second}
-    if animation.start_time_code is not None:
-        head["startTimeCode"] = animation.start_time_code
-    if animation.end_time_code is not None:
-        head["endTimeCode"] = animation.end_time_code
-    for k in ("upAxis", "metersPerUnit"):
-        if k in animation.metadata:
-            head[k] = animation.metadata[k]
-    lines = [b'  "' + k.encode() + b'": ' + _scalar(v) for k, v in head.items()]
-    if not animation.tracks:
-        yield b"{\n" + b",\n".join(lines + [b'  "tracks": []']) + b"\n}\n"
-        return
-    yield b"{\n" + b",\n".join(lines + [b'  "tracks": [\n'])
-    for i, track in enumerate(animation.tracks):
-        if i:
-            yield b",\n"
-        yield from _track_pieces(track, sparse)
-    yield b"\n  ]\n}\n"
-
-
-def dumps_json(animation: Animation, *, sparse: bool = False) -> bytes:
-    """Serialise ``animation`` as canonical keybake JSON (bytes, ends with a newline).
-
-    ``sparse``: a channel constant over a track (within :data:`CONSTANT_TOL`) is one row.
-    """
-    return b"".join(_pieces(animation, sparse))
-
-
-def write_json(animation: Animation, tmp_path: str, *, final_path: str | None = None, sparse: bool = False) -> None:
-    with open(tmp_path, "wb") as f:
-        for piece in _pieces(animation, sparse):  # streamed: no whole-document copy in memory
-            f.write(piece)
 
 
 #: The declaration (registered by keybake.formats).
