@@ -10,7 +10,7 @@ from keybake.formats import format_for
 from keybake.methods import METHODS
 from keybake.reduce import REDUCE_DEFAULTS, SPACES, reduce_with_report
 
-from .options import FormatCommand, common_options, input_options, method_option, output_options
+from .options import FormatCommand, common_options, dry_run_option, input_options, method_option, output_options
 from .session import session
 
 #: The method that plays a source file as the file itself does (registered by the fidelity work).
@@ -33,6 +33,7 @@ def reduce_options(f):
         report_option,
         dense_option,
         reference_option,
+        dry_run_option,
     )):
         f = decorator(f)
     return f
@@ -65,8 +66,8 @@ def save_sparse(s, animation, path, output_format, dense=False, force=False) -> 
     keybake.save(animation, path, format=output_format, force=force, **options)
 
 
-def write_report(path, reduction, *, source: str) -> None:
-    doc = {"input": source, **reduction.as_dict()}
+def write_report(path, reduction, *, source: str, output: str | None = None, dry_run: bool = False) -> None:
+    doc = {"input": source, "output": output, "dryRun": dry_run, **reduction.as_dict()}
     text = json.dumps(doc, indent=2) + "\n"
     if path == "-":
         click.echo(text, nl=False)
@@ -87,7 +88,7 @@ def check_report(report, output) -> None:
 @input_options
 @common_options
 def command(input_path, output, input_format, output_format, select, tolerance, shell, method, space, report, dense,
-            reference, **kw):
+            reference, dry_run, **kw):
     """Keep the fewest keys that stay within --tolerance of INPUT, measured in world space.
 
     The error is the displacement of virtual vertices (±R on each local axis
@@ -109,8 +110,9 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
         anim = s.load(input_path, input_format=input_format, select=select)
         rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,
                                  reference=reference_for(anim, reference))
-        save_sparse(s, rep.animation, output, output_format, dense, force=force)
+        if not dry_run:  # the report still says what would be written
+            save_sparse(s, rep.animation, output, output_format, dense, force=force)
         if report:
-            write_report(report, rep, source=input_path)
+            write_report(report, rep, source=input_path, output=output, dry_run=dry_run)
         s.progress(f"keybake: reduced {input_path} -> {output}: {rep.keys_in} -> {rep.keys_out} keys, "
                    f"max error {rep.max_error:.6g}")

@@ -12,7 +12,10 @@ from keybake.methods import METHODS
 from keybake.skin import DEFAULT_BLOCK, SKINNING_CHOICES
 from keybake.skin.sequence import is_sequence, sequence_paths
 
-from .options import MethodType, common_options, sampling_options
+from keybake.report import RunReport
+
+from .options import MethodType, common_options, dry_run_option, report_option, sampling_options
+from .reporting import check_report, emit_report
 from .session import session
 
 SAMPLING = tuple(k for k in keybake.RESAMPLE_DEFAULTS if k != "method")
@@ -42,8 +45,10 @@ class JointMethodType(MethodType):
 @click.option("--block", type=int, default=DEFAULT_BLOCK, show_default=True,
               help="(sample, vertex) pairs skinned at once; bounds memory.")
 @sampling_options
+@report_option
+@dry_run_option
 @common_options
-def command(input_path, output, skinning, block, method, **kw):
+def command(input_path, output, skinning, block, method, report, dry_run, **kw):
     """Deform every skinned mesh of a USD stage at new sample times.
 
     The joints move between their keys by --method (or, with --method
@@ -55,12 +60,14 @@ def command(input_path, output, skinning, block, method, **kw):
       keybake skin character.usda -o baked.usda --fps 60 --method screw
       keybake skin character.usda -o baked.usdc --skinning dqs --step 0.5
       keybake skin character.usda -o frames/body_####.ply --fps 30
+      keybake skin character.usda -o baked.usda --dry-run --report - | jq .samples
     """
     from keybake.skin.bake import bake_skinning  # OpenUSD is imported when a stage is skinned, not for --help
     from keybake.skin.sequence import save_sequence
     from keybake.skin.write import check_skin_output, save_skin
 
     with session(**kw) as s:
+        check_report(report, [output])
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it
             check_destination(sequence_paths(output, 1)[0])
@@ -70,10 +77,15 @@ def command(input_path, output, skinning, block, method, **kw):
         with _bar(s) as progress:
             bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, progress=progress,
                                  **sampling)
-        if sequence:
-            save_sequence(bake, output)
-        else:
-            save_skin(bake, output)
+        outputs = sequence_paths(output, len(bake.times)) if sequence else [output]
+        if not dry_run:
+            if sequence:
+                save_sequence(bake, output)
+            else:
+                save_skin(bake, output)
+        emit_report(RunReport("skin", dry_run=dry_run).set(
+            inputs=[input_path], outputs=outputs, prims=len(bake.points), samples=len(bake.times),
+            vertices=sum(int(p.shape[1]) for p in bake.points.values()), warnings=list(s.warnings)), report)
         s.progress(f"keybake: skinned {len(bake.points)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
 
 
