@@ -30,7 +30,7 @@ def inspect_track(track: Track) -> dict:
         jumps = np.abs(np.diff(track.euler, axis=0)).max(axis=1)
         if jumps.max() >= 180.0:
             i = int(np.argmax(jumps))
-            warnings.append(f"Euler step of {jumps[i]:.3f} deg between keys {i} and {i + 1}: only --method euler keeps the spin")
+            warnings.append(f"Euler step of {jumps[i]:.3f} deg between keys {i} and {i + 1}: only method euler keeps the spin")
     negative = np.any(track.scale < 0, axis=1)
     if negative.any():
         warnings.append(f"negative scale at {int(negative.sum())} key(s)")

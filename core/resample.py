@@ -34,7 +34,7 @@ def _all_finite(a) -> bool:
 def _step(animation: Animation, fps, step):
     """``(step, rate)``: the caller's step, or ``rate = (timeCodesPerSecond, fps)`` whose exact ratio is the step."""
     if fps is not None and step is not None:
-        raise KeybakeError("expected at most one of --fps and --step, got both", param="step")
+        raise KeybakeError("expected at most one of {fps} and {step}, got both", param="step", mentions=("fps", "step"))
     if step is not None:
         return float(step), None  # checked (positive, finite) by sample_times
     fps_given = fps is not None
@@ -283,7 +283,8 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         ``metadata[keybake.fidelity.FIDELITY_KEY]``.
     """
     if times is not None and (fps is not None or step is not None):
-        raise KeybakeError("expected only one of --times, --fps and --step, got more", param="times")
+        raise KeybakeError("expected only one of {times}, {fps} and {step}, got more", param="times",
+                           mentions=("times", "fps", "step"))
     meth = get_method(method)
     tol = parse_fidelity_tol(fidelity_tol) if fidelity_tol is not None else None
     if not animation.tracks and not allow_empty:
