@@ -114,11 +114,7 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
-        for j0, j1, s0, s1 in _blocks(n, m):
-            sub = times[s0:s1]
-            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in tracks[j0:j1]]
-            query = build_query(keys, local, range(j0, j1))
-            sl = slice(j0 * m + s0, (j1 - 1) * m + s1)
+        for sl, sub, block, query in _queries(keys, tracks, times, extrapolate):
             meth.evaluate(state, query, out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl])
     _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
@@ -162,17 +158,13 @@ def evaluate_derivative(tracks, times, *, method="slerp", extrapolate: str = "ho
     keys = build_keys(tracks, euler=meth.needs_euler)
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
-        for j0, j1, s0, s1 in _blocks(n, m):
-            sub = times[s0:s1]
-            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in tracks[j0:j1]]
-            query = build_query(keys, local, range(j0, j1))
+        for sl, sub, block, query in _queries(keys, tracks, times, extrapolate):
             try:
                 dl, da = meth.derivative(state, query, order)
             except NotImplementedError:
                 raise KeybakeError(f"expected a method with derivatives, got {meth.name!r}", param="method") from None
             factor = np.concatenate([_time_factor(sub, t.times[0], t.times[-1], extrapolate, order)
-                                     for t in tracks[j0:j1]])[:, None]
-            sl = slice(j0 * m + s0, (j1 - 1) * m + s1)
+                                     for t in block])[:, None]
             lin[sl], ang[sl] = dl * factor, da * factor
     return lin.reshape(n, m, 3), ang.reshape(n, m, 3)
 
@@ -187,6 +179,15 @@ def _time_factor(t, first, last, mode, order):
         back = outside & (np.mod(t - first, 2.0 * (last - first)) > last - first)
         out[back] = (-1.0) ** order
     return out
+
+
+def _queries(keys, tracks, times, extrapolate):
+    """Per block of :func:`_blocks`: (slice of the flat (tracks × m) output, its sample times, its tracks, Query)."""
+    m = times.size
+    for j0, j1, s0, s1 in _blocks(len(tracks), m):
+        sub, block = times[s0:s1], tracks[j0:j1]
+        local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in block]
+        yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, build_query(keys, local, range(j0, j1))
 
 
 def _blocks(n: int, m: int):

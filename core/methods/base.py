@@ -108,8 +108,8 @@ class Method:
     continuity: int = 0
 
     def prepare(self, keys: Keys) -> object:
-        """Per-key or per-interval tables, built once per ``keybake.evaluate`` call (default: None)."""
-        return None
+        """Per-key or per-interval tables, built once per ``keybake.evaluate`` call (default: the keys themselves)."""
+        return keys
 
     def evaluate(self, state, query: Query, out_t, out_r, out_s, out_e=None) -> None:
         """Write the M samples of ``query`` into the buffers.

@@ -122,9 +122,6 @@ class Nlerp(Method):
     name = "nlerp"
     summary = "normalised lerp of the quaternions, translation and scale linear"
 
-    def prepare(self, keys):
-        return keys
-
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         _linear_ts(keys, query, out_t, out_s)
         out_r[...] = unit(lerp_keys(keys.rotation, query))
@@ -135,9 +132,6 @@ class Euler(Method):
     summary = "linear in the Euler angles of the track's order (keeps multi-turn spins)"
     needs_euler = True
     produces_euler = True
-
-    def prepare(self, keys):
-        return keys
 
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         _linear_ts(keys, query, out_t, out_s)
@@ -155,9 +149,6 @@ class Step(Method):
     summary = "the value of the key at or before the sample (held)"
     needs_euler = True
     produces_euler = True
-
-    def prepare(self, keys):
-        return keys
 
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         i = np.where(query.u >= 1.0, query.i1, query.i0)

@@ -70,9 +70,6 @@ class Dlb(Method):
     name = "dlb"
     summary = "normalised linear blend of the keys' unit dual quaternions"
 
-    def prepare(self, keys):
-        return keys
-
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         t0, t1 = keys.translation[query.i0], keys.translation[query.i1]
         e = _unit_scale(t0, t1)[:, None]
