@@ -4,6 +4,11 @@
 JSON CLI cases under ``fixtures/golden/`` and the USD bakes under
 ``fixtures/usd/golden/``, see tests/goldens.py), then runs the tests as
 usual; without it the golden tests only compare, byte for byte.
+
+Property tests (hypothesis) are derandomized: every run of the suite, CI's
+included, tries the same examples, so a green main stays green.  To explore
+new examples, run with ``KEYBAKE_HYPOTHESIS_RANDOM=1`` (and, for the fuzz
+tests, ``KEYBAKE_FUZZ_EXAMPLES=10000``); keep what it finds as an ``@example``.
 """
 from __future__ import annotations
 
@@ -15,6 +20,11 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))  # so test modules can `import helpers`
 
 from helpers import unit_quats, tracks_strategy  # noqa: E402,F401  (re-exported for test modules)
+
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("keybake", derandomize=os.environ.get("KEYBAKE_HYPOTHESIS_RANDOM") != "1")
+settings.load_profile("keybake")
 
 
 def pytest_addoption(parser):

@@ -10,10 +10,10 @@ with finite, unit-norm, sign-continuous output, or fails with KeybakeError
 (CLI: exit 2 and exactly one ``keybake: error:`` line); nothing else may
 escape, and finite keys never produce NaN or Inf.
 
-The normal suite runs a bounded number of examples per test (200).  Run
-longer with, e.g.::
+The normal suite runs a bounded, derandomized set of examples per test (200,
+the same on every run; see tests/conftest.py).  Explore new ones with, e.g.::
 
-    KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
+    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_FUZZ_EXAMPLES=10000 python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
 
 (``-W error::RuntimeWarning`` additionally fails on any unsuppressed numpy
 overflow.)  Examples found by long runs are kept below as explicit
@@ -67,7 +67,7 @@ except ImportError:  # pragma: no cover
     from .errorcases import GOOD, doc_bytes, run_cli
 
 EXAMPLES = int(os.environ.get("KEYBAKE_FUZZ_EXAMPLES", "200"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
+FUZZ = settings(max_examples=EXAMPLES, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much, HealthCheck.large_base_example])
 #: Keeps every fuzzed bake small (and exercises the guard).
@@ -292,6 +292,11 @@ def check_document(doc):
 @example(doc={"format": "keybake", "version": 1, "tracks": [{
     "name": "/World/T0", "times": [0.0078125, 0.007812500000000002, 1.0078125, 2.0078125],
     "rotation": [[0.0, 0.0, 0.5, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.5, 1.0], [0.0, 0.0, 0.0, 1.0]]}]},
+    method="cubic", fps=None)
+# found by fuzzing: keys an ulp apart (rates of 1e16 rad/s) made the cubic's polynomial cancel to a non-unit quaternion
+@example(doc={"format": "keybake", "version": 1, "tracks": [{
+    "name": "/World/T1", "times": [1.0, 1.0000000000000002, 2.0],
+    "rotation": [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.75], [-0.0, -0.0, -1.0, -0.75]]}]},
     method="cubic", fps=None)
 def test_fuzz_valid_documents(doc, method, fps):
     load_and_bake(doc_bytes(doc), method, fps)

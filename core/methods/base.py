@@ -22,7 +22,8 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "unit", "output_buffers"]
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "keys_at_ends", "unit",
+           "output_buffers"]
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,23 @@ def lerp(a0, a1, u):
 def lerp_keys(a, q: Query):
     """:func:`lerp` of the per-key rows ``a`` (K, w) between each sample's bracketing keys."""
     return lerp(a[q.i0], a[q.i1], q.u)
+
+
+def keys_at_ends(keys: Keys, q: Query, out_t, out_r, out_s, *, start: bool = False) -> None:
+    """Samples at u = 1 (a track's last key, and held past it), and at u = 0 if ``start``, get the keys bit for bit.
+
+    A method whose closed form only reaches its keys up to rounding (a
+    dual-quaternion round trip, spline polynomials whose terms cancel when
+    keys are an ulp apart) calls this after filling its buffers, so a bake
+    always passes through the keys it was given.  Samples at an interior key
+    bracket with that key as i0 (u = 0).
+    """
+    ends = [(q.u >= 1.0, q.i1)] + ([(q.u <= 0.0, q.i0)] if start else [])
+    for at_key, index in ends:
+        if at_key.any():
+            k = index[at_key]
+            # + 0.0: a key negated for sign continuity would print its zeros as -0.0
+            out_t[at_key], out_r[at_key], out_s[at_key] = keys.translation[k], keys.rotation[k] + 0.0, keys.scale[k]
 
 
 def unit(v):

@@ -5,7 +5,7 @@ import numpy as np
 
 from ..dualquat import dq_from_quat_translation, dq_normalize, quat_translation_from_dq, sclerp_quat_translation
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Keys, Method, Query, lerp, lerp_keys
+from .base import Keys, Method, Query, keys_at_ends, lerp, lerp_keys
 from .linear import evaluate_intervals, interval_table
 
 __all__ = ["Screw", "Dlb", "screw_table", "screw_plain"]
@@ -80,8 +80,4 @@ class Dlb(Method):
             out_t[...] = np.ldexp(t, e)
         out_r[...] = rot
         out_s[...] = lerp_keys(keys.scale, query)
-        # the dual-quaternion round trip loses last bits: at the keys themselves give the keys
-        for at_key, index in ((query.u <= 0.0, query.i0), (query.u >= 1.0, query.i1)):
-            if at_key.any():
-                k = index[at_key]
-                out_t[at_key], out_r[at_key] = keys.translation[k], keys.rotation[k] + 0.0  # no -0.0 from sign flips
+        keys_at_ends(keys, query, out_t, out_r, out_s, start=True)  # the dual-quaternion round trip loses last bits

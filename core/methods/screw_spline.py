@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Method
+from .base import Method, keys_at_ends
 from .cubic import interval_rotvecs, rotation_coefficients, spline_rates
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
@@ -173,10 +173,12 @@ class ScrewSpline(Method):
     def prepare(self, keys):
         state = prepare_screw_spline(keys)
         warn_unconverged(keys, state["unconverged"], self.name)
+        state["keys"] = keys
         return state
 
     def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
         evaluate_screw_spline(state, query, out_t, out_r, out_s)
+        keys_at_ends(state["keys"], query, out_t, out_r, out_s)  # polynomials reach the last key only up to rounding
 
     def derivative(self, state, query, order):
         return derivative_screw_spline(state, query, order)

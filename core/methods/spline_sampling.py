@@ -5,7 +5,7 @@ On interval i the rotation ``q_i exp(φ(u))`` of a rotation vector cubic in
 ``P(u) = q_i ⊗ (0, φ(u))``, itself a cubic in u with ``|P| = |φ| = θ`` (q_i
 is a unit quaternion).  So a sample needs one gather of the interval's
 coefficients (P, any extra polynomials, the values), one small contraction
-with ``(u, u², u³)``, a norm, a sine and a cosine.
+with ``(u, u², u³)``, a norm, a sine and a cosine, and a renormalisation.
 """
 from __future__ import annotations
 
@@ -71,6 +71,11 @@ def _u_block(tables, i0, u, out_r, outs):
     np.multiply(base[:, :4], half[:, None], out=out_r)
     p *= b[:, None]
     out_r += p
+    # |P| = θ holds only up to rounding: where the rates are huge (keys an ulp
+    # apart) the terms of P(u) cancel and leave a part along q_i, so the sum
+    # is renormalised (one norm per sample; exact unit quaternions are unchanged).
+    norm = np.sqrt(np.einsum("ij,ij->i", out_r, out_r))
+    out_r /= norm[:, None]
     c = 4
     for o in outs:
         w = o.shape[1]

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import SLERP_EPS, quat_conjugate, quat_multiply, quat_slerp
-from .base import Method
+from .base import Method, keys_at_ends
 from .spline_support import (
     cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
     rotvec_from_quat, track_of_key,
@@ -159,10 +159,13 @@ class Squad(Method):
     continuity = 1
 
     def prepare(self, keys):
-        return prepare_squad(keys)
+        state = prepare_squad(keys)
+        state["keys"] = keys
+        return state
 
     def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
         evaluate_squad(state, query, out_t, out_r, out_s)
+        keys_at_ends(state["keys"], query, out_t, out_r, out_s)  # polynomials reach the last key only up to rounding
 
     def derivative(self, state, query, order):
         return derivative_squad(state, query, order)
