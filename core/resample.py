@@ -6,7 +6,7 @@ import numpy as np
 from .errors import KeybakeError, warn
 from .fidelity import FIDELITY_KEY, FIDELITY_TOL, check_fidelity, parse_fidelity_tol
 from .methods import Method, build_keys, build_query, get_method
-from .methods.base import output_buffers
+from .methods.base import Scratch, build_sorted_query, output_buffers
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import BYTES_PER_SAMPLE, MAX_MEMORY, MAX_SAMPLES, extrapolate_times, sample_times
@@ -112,12 +112,18 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     out_t, out_r, out_s, *out_e = output_buffers((n * m, 3), (n * m, 4), (n * m, 3), *[(n * m, 3)] * meth.produces_euler)
     out_e = out_e[0] if out_e else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
+    finite = True
+    work = Scratch()
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
         for sl, sub, block, query in _queries(keys, tracks, times, extrapolate):
-            meth.evaluate(state, query, out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl])
-    _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
-    quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
+            outs = out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl]
+            meth.evaluate(state, query, *outs)
+            # checked and made sign-continuous block by block, while the block is in cache
+            finite = finite and all(_all_finite(a) for a in outs)
+            _make_continuous(out_r, sl, m, work)
+    if not finite:
+        _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
             a.setflags(write=False)  # tracks will share these buffers, read-only
@@ -182,12 +188,42 @@ def _time_factor(t, first, last, mode, order):
 
 
 def _queries(keys, tracks, times, extrapolate):
-    """Per block of :func:`_blocks`: (slice of the flat (tracks × m) output, its sample times, its tracks, Query)."""
+    """Per block of :func:`_blocks`: (slice of the flat (tracks × m) output, its sample times, its tracks, Query).
+
+    Held extrapolation of non-decreasing times (every grid bake) brackets a
+    block of tracks of two keys or more at once (:func:`build_sorted_query`,
+    the same Query bit for bit); its arrays are reused by the next block.
+    """
     m = times.size
+    sorted_hold = extrapolate == "hold" and bool(np.all(times[1:] >= times[:-1]))
+    several = np.diff(keys.offsets) >= 2
+    scratch = Scratch()
     for j0, j1, s0, s1 in _blocks(len(tracks), m):
         sub, block = times[s0:s1], tracks[j0:j1]
-        local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in block]
-        yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, build_query(keys, local, range(j0, j1))
+        if sorted_hold and several[j0:j1].all():
+            query = build_sorted_query(keys, sub, j0, j1, scratch)
+        else:
+            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in block]
+            query = build_query(keys, local, range(j0, j1))
+        yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, query
+
+
+def _make_continuous(out_r, sl: slice, m: int, work: Scratch) -> None:
+    """Sign continuity (``quat_make_continuous`` along each track) of the block ``out_r[sl]``, in place.
+
+    A block is whole tracks, or a slice of one track: then the sample before
+    it (already continuous) leads, so the flips match those of the whole track.
+    """
+    start = sl.start % m
+    rows = out_r[sl.start - (start > 0):sl.stop]
+    seq = rows.reshape(-1, m, 4) if start == 0 and len(rows) % m == 0 else rows[None]
+    if seq.shape[1] < 2:
+        return
+    dots = np.einsum("tsi,tsi->ts", seq[:, 1:], seq[:, :-1],
+                     out=work.get("dots", seq.shape[0] * (seq.shape[1] - 1)).reshape(seq.shape[0], -1))
+    negative = np.less(dots, 0.0, out=work.get("negative", dots.size, dtype=bool).reshape(dots.shape))
+    if negative.any():
+        quat_make_continuous(seq, axis=1, inplace=True)
 
 
 def _blocks(n: int, m: int):

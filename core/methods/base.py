@@ -22,8 +22,8 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "keys_at_ends", "unit",
-           "output_buffers"]
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "Scratch", "lerp",
+           "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
 
 
 @dataclass(frozen=True)
@@ -198,6 +198,88 @@ def build_query(keys: Keys, local_times, tracks=None) -> Query:
     return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), np.repeat(keys.offsets[js], sizes),
                  np.repeat(keys.offsets[js + 1] - 1, sizes), cat([np.asarray(t, np.float64) for t in local_times], float),
                  track)
+
+
+class Scratch:
+    """Work arrays reused from block to block of one evaluation (views of their first M rows).
+
+    Every fresh temporary of a block-sized array is a fresh allocation that
+    the C library may hand back to the kernel when freed, so the next block
+    page-faults it in again: reusing the same arrays through ``out=``
+    arguments keeps a bake's temporaries to one block's worth of pages.
+    A view is valid until the next :meth:`get` of the same name.
+    """
+
+    def __init__(self):
+        self._arrays = {}
+
+    def get(self, name: str, m: int, width: int | None = None, dtype=np.float64) -> np.ndarray:
+        """The first ``m`` rows of work array ``name``, shape (m,) or (m, width)."""
+        a = self._arrays.get(name)
+        if a is None or a.shape[0] < m:
+            a = self._arrays[name] = np.empty((m,) if width is None else (m, width), dtype)
+        return a[:m]
+
+
+def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) -> Query:
+    """:func:`build_query` of tracks ``j0:j1`` at the same non-decreasing ``times`` held at the ends.
+
+    Equal, bit for bit, to ``build_query(keys, [extrapolate_times(times, first_j, last_j, "hold") …],
+    range(j0, j1))`` for tracks of two keys or more, but brackets by searching
+    each *key* among the sorted times (keys ≪ samples) instead of each sample
+    among the keys, and writes into ``scratch`` (the Query's arrays are
+    views, valid until the next call with the same scratch).
+
+    Parameters
+    ----------
+    keys : Keys
+    times : ndarray, shape (m,)
+        Non-decreasing sample times (before the hold).
+    j0, j1 : int
+        The tracks, each with at least two keys.
+    scratch : Scratch
+    """
+    off = keys.offsets
+    lo, hi = int(off[j0]), int(off[j1])
+    nb, m = j1 - j0, times.size
+    size = nb * m
+    # interval k (keys k, k+1; local to the block's keys) owns the samples in
+    # [before[k], before[k+1]); a track's first interval also those before its
+    # first key (held: u = 0), its last one those after its last key (u = 1)
+    before = np.searchsorted(times, keys.times[lo:hi], side="left")
+    starts, lasts = off[j0:j1] - lo, off[j0 + 1:j1 + 1] - lo - 1
+    begin, end = before[:-1].copy(), before[1:].copy()
+    begin[starts] = 0
+    end[lasts - 1] = m
+    end[lasts[:-1]] = begin[lasts[:-1]]  # no samples between one track's last key and the next track's first
+    counts = end - begin
+    # i0 = lo + (number of interval ends at or before the sample): a cumulative sum of ends
+    i0 = scratch.get("i0", size, dtype=np.intp)
+    i0[:] = 0
+    i0[0] = lo
+    ends = np.cumsum(counts)[:-1]
+    np.add.at(i0, ends[ends < size], 1)
+    np.cumsum(i0, out=i0)
+    i1 = np.add(i0, 1, out=scratch.get("i1", size, dtype=np.intp))
+    first, last = keys.times[off[j0:j1]], keys.times[off[j0 + 1:j1 + 1] - 1]
+    t = scratch.get("t", size)
+    for row, a, b in zip(t.reshape(nb, m), first, last):  # per track, as extrapolate_times clips (-0.0 stays -0.0)
+        np.clip(times, a, b, out=row)
+    k0 = keys.times[:-1]
+    u = np.take(k0, i0, out=scratch.get("u", size), mode="clip")
+    np.subtract(t, u, out=u)
+    h = np.take(keys.times[1:] - k0, i0, out=scratch.get("h", size), mode="clip")
+    np.divide(u, h, out=u)
+    np.clip(u, 0.0, 1.0, out=u)
+    per_track = lambda name, values: _fill_rows(scratch.get(name, size, dtype=np.intp), values, m)  # noqa: E731
+    return Query(i0, i1, u, per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
+                 per_track("track", np.arange(j0, j1)))
+
+
+def _fill_rows(out, values, m):
+    """``out`` (len(values)·m,) holding each of ``values`` m times in a row."""
+    out.reshape(len(values), m)[:] = values[:, None]
+    return out
 
 
 def lerp(a0, a1, u):

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..euler import quat_from_euler
 from ..quaternion import SLERP_EPS, quat_slerp
-from .base import Keys, Method, Query, lerp_keys, unit
+from .base import Keys, Method, Query, Scratch, lerp_keys, unit
 
 __all__ = ["Slerp", "Nlerp", "Euler", "Step", "interval_table", "evaluate_intervals", "slerp_plain"]
 
@@ -37,42 +37,51 @@ def interval_table(keys: Keys) -> dict:
 
 
 def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
-    """Evaluate slerp (or screw, if ``tab["screw"]``) into the buffers; False if ``q`` is not a bracketing query."""
+    """Evaluate slerp (or screw, if ``tab["screw"]``) into the buffers; False if ``q`` is not a bracketing query.
+
+    Every per-sample array is gathered into the output buffers or into work
+    arrays of ``tab["scratch"]`` (reused by the next block, so a bake's
+    temporaries never page-fault in again) and combined in place.
+    """
     i0 = q.i0
     if not np.array_equal(tab["next"][i0], q.i1):
         return False
-    take = lambda name: np.take(tab[name], i0, axis=0)  # noqa: E731
+    m = len(i0)
+    work = tab.setdefault("scratch", Scratch())
+    g3, g4 = work.get("g3", m, 3), work.get("g4", m, 4)
+    # mode="clip": np.take with out= and the default mode buffers the whole gather
+    take = lambda name, out: np.take(tab[name], i0, axis=0, out=out, mode="clip")  # noqa: E731
     u = q.u
     uc = u[:, None]
-    np.multiply(take("ds"), uc, out=out_s)
-    out_s += take("s0")
-    theta = take("theta")
-    ut = u * theta
-    b = np.sin(ut)
-    theta *= 1.0 - u  # now (1 - u)·θ
-    a = np.sin(theta)
+    np.multiply(take("ds", out_s), uc, out=out_s)
+    out_s += take("s0", g3)
+    theta = take("theta", work.get("theta", m))
+    ut = np.multiply(u, theta, out=work.get("ut", m))
+    b = np.sin(ut, out=ut)
+    theta *= np.subtract(1.0, u, out=work.get("a", m))  # now (1 - u)·θ
+    a = np.sin(theta, out=work.get("a", m))
     sm = tab["small"][i0] if tab["any_small"] else None
     if sm is not None and not sm.any():
         sm = None
-    np.multiply(take("a"), a[:, None], out=out_r)
-    g = take("b")
+    np.multiply(take("a", out_r), a[:, None], out=out_r)
+    g = take("b", g4)
     g *= b[:, None]
     out_r += g
     if tab["screw"]:
-        ratio = b * take("inv_sin")
+        ratio = np.multiply(b, take("inv_sin", work.get("ratio", m)), out=work.get("ratio", m))
         if sm is not None:
             ratio[sm] = u[sm]
-        np.multiply(take("par"), uc, out=out_t)
-        g = take("perp")
-        g *= (ratio * np.cos(theta))[:, None]
+        np.multiply(take("par", out_t), uc, out=out_t)
+        g = take("perp", g3)
+        g *= np.multiply(ratio, np.cos(theta, out=ut), out=ut)[:, None]
         out_t += g
-        g = take("cross")
-        g *= (ratio * a)[:, None]
+        g = take("cross", g3)
+        g *= np.multiply(ratio, a, out=ut)[:, None]
         out_t -= g
-        out_t += take("t0")
+        out_t += take("t0", g3)
     else:
-        np.multiply(take("dt"), uc, out=out_t)
-        out_t += take("t0")
+        np.multiply(take("dt", out_t), uc, out=out_t)
+        out_t += take("t0", g3)
     if sm is not None:  # tiny arcs: normalised lerp (a, b hold the keys themselves there)
         us, ism = uc[sm], i0[sm]
         out_r[sm] = unit((1.0 - us) * tab["a"][ism] + us * tab["b"][ism])
