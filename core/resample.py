@@ -112,15 +112,16 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     out_t, out_r, out_s, *out_e = output_buffers((n * m, 3), (n * m, 4), (n * m, 3), *[(n * m, 3)] * meth.produces_euler)
     out_e = out_e[0] if out_e else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
-    finite = True
     work = Scratch()
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
+        check, finite = not meth.finite_output(state), True
         for sl, sub, block, query in _queries(keys, tracks, times, extrapolate):
             outs = out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl]
             meth.evaluate(state, query, *outs)
             # checked and made sign-continuous block by block, while the block is in cache
-            finite = finite and all(_all_finite(a) for a in outs)
+            if check:
+                finite = finite and all(_all_finite(a) for a in outs)
             _make_continuous(out_r, sl, m, work)
     if not finite:
         _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)

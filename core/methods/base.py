@@ -22,7 +22,7 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "Scratch", "lerp",
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "SortedQuery", "Scratch", "lerp",
            "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
 
 
@@ -72,6 +72,14 @@ class Query:
     last: np.ndarray
     t: np.ndarray
     track: np.ndarray
+
+
+@dataclass(frozen=True)
+class SortedQuery(Query):
+    """A :class:`Query` known to bracket: ``i1`` is the key after ``i0`` in its track, ``i0`` non-decreasing.
+
+    What :func:`build_sorted_query` returns, so a method can skip checking it.
+    """
 
 
 class Method:
@@ -128,6 +136,13 @@ class Method:
             Given when ``produces_euler``: Euler angles in degrees.
         """
         raise NotImplementedError
+
+    def finite_output(self, state) -> bool:
+        """True when the output for these keys is finite by construction (the caller then skips its scan for NaN/Inf).
+
+        Default False: every baked sample is checked.
+        """
+        return False
 
     def derivative(self, state, query: Query, order: int):
         """Optional: (linear (M, 3), angular (M, 3)) ``order``-th time derivatives per time code."""
@@ -272,8 +287,8 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     np.divide(u, h, out=u)
     np.clip(u, 0.0, 1.0, out=u)
     per_track = lambda name, values: _fill_rows(scratch.get(name, size, dtype=np.intp), values, m)  # noqa: E731
-    return Query(i0, i1, u, per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
-                 per_track("track", np.arange(j0, j1)))
+    return SortedQuery(i0, i1, u, per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
+                       per_track("track", np.arange(j0, j1)))
 
 
 def _fill_rows(out, values, m):

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..euler import quat_from_euler
 from ..quaternion import SLERP_EPS, quat_slerp
-from .base import Keys, Method, Query, Scratch, lerp_keys, unit
+from .base import Keys, Method, Query, Scratch, SortedQuery, lerp_keys, unit
 
 __all__ = ["Slerp", "Nlerp", "Euler", "Step", "interval_table", "evaluate_intervals", "slerp_plain"]
 
@@ -31,9 +31,23 @@ def interval_table(keys: Keys) -> dict:
     theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
     small = theta < SLERP_EPS
     inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
-    return dict(next=nxt, q0=q0, t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
-                a=q0 * inv_sin[:, None], b=q1 * inv_sin[:, None], theta=theta, inv_sin=inv_sin,
-                small=small, any_small=bool(small.any()), screw=False)
+    tab = dict(next=nxt, q0=q0, t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
+               a=q0 * inv_sin[:, None], b=q1 * inv_sin[:, None], theta=theta, inv_sin=inv_sin,
+               small=small, any_small=bool(small.any()), screw=False)
+    tab["bounded"] = _bounded(tab, ("t0", "dt", "s0", "ds"))
+    return tab
+
+
+#: Per-interval terms below this bound cannot overflow in a sample: slerp's
+#: ``t0 + u·dt`` (and the screw's four translation terms, each at most its
+#: term in size) stays far inside the doubles.
+BOUND = 2.0 ** 1000
+
+
+def _bounded(tab: dict, names) -> bool:
+    """True if the tables ``names`` of ``tab`` are finite and below :data:`BOUND` (so every sample is finite)."""
+    with np.errstate(invalid="ignore"):
+        return all(bool(np.abs(tab[name]).max(initial=0.0) < BOUND) for name in names)
 
 
 def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
@@ -44,7 +58,8 @@ def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
     temporaries never page-fault in again) and combined in place.
     """
     i0 = q.i0
-    if not np.array_equal(tab["next"][i0], q.i1):
+    sorted_query = isinstance(q, SortedQuery)  # brackets by construction
+    if not sorted_query and not np.array_equal(tab["next"][i0], q.i1):
         return False
     m = len(i0)
     work = tab.setdefault("scratch", Scratch())
@@ -60,9 +75,10 @@ def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
     b = np.sin(ut, out=ut)
     theta *= np.subtract(1.0, u, out=work.get("a", m))  # now (1 - u)·θ
     a = np.sin(theta, out=work.get("a", m))
-    sm = tab["small"][i0] if tab["any_small"] else None
-    if sm is not None and not sm.any():
-        sm = None
+    sm = None
+    if tab["any_small"] and (not sorted_query or tab["small"][i0[0]:i0[-1] + 1].any()):
+        sm = tab["small"][i0]
+        sm = sm if sm.any() else None
     np.multiply(take("a", out_r), a[:, None], out=out_r)
     g = take("b", g4)
     g *= b[:, None]
@@ -125,6 +141,9 @@ class Slerp(Method):
         keys, tab = state
         if not evaluate_intervals(tab, query, out_t, out_r, out_s):
             slerp_plain(keys, query, out_t, out_r, out_s)
+
+    def finite_output(self, state):
+        return state[1]["bounded"]
 
 
 class Nlerp(Method):

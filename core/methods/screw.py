@@ -6,7 +6,7 @@ import numpy as np
 from ..dualquat import dq_from_quat_translation, dq_normalize, quat_translation_from_dq, sclerp_quat_translation
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .base import Keys, Method, Query, keys_at_ends, lerp, lerp_keys
-from .linear import evaluate_intervals, interval_table
+from .linear import _bounded, evaluate_intervals, interval_table
 
 __all__ = ["Screw", "Dlb", "screw_table", "screw_plain"]
 
@@ -38,6 +38,7 @@ def screw_table(keys: Keys) -> dict:
     t_perp = local - t_par
     tab.update(par=quat_rotate(q0, t_par), perp=quat_rotate(q0, t_perp),
                cross=quat_rotate(q0, np.cross(axis, t_perp)), screw=True)
+    tab["bounded"] = _bounded(tab, ("t0", "par", "perp", "cross", "s0", "ds"))
     return tab
 
 
@@ -64,6 +65,9 @@ class Screw(Method):
         keys, tab = state
         if not evaluate_intervals(tab, query, out_t, out_r, out_s):
             screw_plain(keys, query, out_t, out_r, out_s)
+
+    def finite_output(self, state):
+        return state[1]["bounded"]
 
 
 class Dlb(Method):
