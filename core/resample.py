@@ -6,7 +6,7 @@ import numpy as np
 from .errors import KeybakeError, warn
 from .fidelity import FIDELITY_KEY, FIDELITY_TOL, check_fidelity, parse_fidelity_tol
 from .methods import Method, build_keys, build_query, get_method
-from .methods.base import Scratch, build_sorted_query, output_buffers
+from .methods.base import Scratch, SortedQuery, build_sorted_query, output_buffers
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import BYTES_PER_SAMPLE, MAX_MEMORY, MAX_SAMPLES, extrapolate_times, sample_times
@@ -103,16 +103,21 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     """
     if derivative:
         return evaluate_derivative(tracks, times, method=method, extrapolate=extrapolate, order=derivative)
-    meth = get_method(method)
+    return _evaluate(tracks, times, get_method(method), extrapolate)[:4]
+
+
+def _evaluate(tracks, times, meth: Method, extrapolate: str):
+    """:func:`evaluate`'s four arrays, plus whether any baked scale component is exactly 0."""
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
     if n == 0:  # nothing to evaluate (an animation without tracks)
-        return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None
+        return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None, False
     keys = build_keys(tracks, euler=meth.needs_euler)
     out_t, out_r, out_s, *out_e = output_buffers((n * m, 3), (n * m, 4), (n * m, 3), *[(n * m, 3)] * meth.produces_euler)
     out_e = out_e[0] if out_e else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
     work = Scratch()
+    zero_scale = False
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
         check, finite = not meth.finite_output(state), True
@@ -122,14 +127,15 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
             # checked and made sign-continuous block by block, while the block is in cache
             if check:
                 finite = finite and all(_all_finite(a) for a in outs)
-            _make_continuous(out_r, sl, m, work)
+            _make_continuous(out_r, sl, m, work, query, meth)
+            zero_scale = zero_scale or bool(np.equal(outs[2], 0.0, out=work.get("zero", outs[2].shape[0], 3, bool)).any())
     if not finite:
         _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
             a.setflags(write=False)  # tracks will share these buffers, read-only
     shape = lambda a: None if a is None else a.reshape(n, m, -1)  # noqa: E731
-    return shape(out_t), shape(out_r), shape(out_s), shape(out_e)
+    return shape(out_t), shape(out_r), shape(out_s), shape(out_e), zero_scale
 
 
 def evaluate_derivative(tracks, times, *, method="slerp", extrapolate: str = "hold", order: int = 1):
@@ -209,14 +215,23 @@ def _queries(keys, tracks, times, extrapolate):
         yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, query
 
 
-def _make_continuous(out_r, sl: slice, m: int, work: Scratch) -> None:
+def _make_continuous(out_r, sl: slice, m: int, work: Scratch, query, method: Method) -> None:
     """Sign continuity (``quat_make_continuous`` along each track) of the block ``out_r[sl]``, in place.
 
     A block is whole tracks, or a slice of one track: then the sample before
     it (already continuous) leads, so the flips match those of the whole track.
+    For a method with ``short_arcs`` on a :class:`SortedQuery`, only the pairs
+    of samples across a key can have a negative product: when none has, there
+    is nothing to flip and the other pairs are not computed.
     """
     start = sl.start % m
     rows = out_r[sl.start - (start > 0):sl.stop]
+    if method.short_arcs and isinstance(query, SortedQuery):
+        after = query.crossings + (start > 0)
+        if start > 0:
+            after = np.concatenate([[1], after])
+        if not np.any(np.einsum("ij,ij->i", rows[after], rows[after - 1]) < 0.0):
+            return
     seq = rows.reshape(-1, m, 4) if start == 0 and len(rows) % m == 0 else rows[None]
     if seq.shape[1] < 2:
         return
@@ -341,14 +356,14 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         _warn_dropped_times(times, start, end)
     tracks = animation.tracks
     try:
-        t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)
+        t, r, s, e, zero_scale = _evaluate(tracks, samples, meth, extrapolate)
     except KeybakeError as err:  # a track's keys are at fault: name their file
         raise err.with_context(file=animation.source_path)
     samples = np.array(samples, dtype=np.float64)
     samples.setflags(write=False)
     # evaluate() refused NaN/Inf already; a scale through zero or a method
     # that does not guarantee unit quaternions goes through the validating constructor.
-    trusted = meth.trusted and not np.any(s == 0)
+    trusted = meth.trusted and not zero_scale
     baked = tuple(
         (Track.from_computed(track, samples, t[j], r[j], s[j], euler=_euler(e, j, track)) if trusted else
          track.with_keys(samples, t[j], r[j], s[j], euler=_euler(e, j, track)))

@@ -74,12 +74,33 @@ class Query:
     track: np.ndarray
 
 
-@dataclass(frozen=True)
 class SortedQuery(Query):
     """A :class:`Query` known to bracket: ``i1`` is the key after ``i0`` in its track, ``i0`` non-decreasing.
 
-    What :func:`build_sorted_query` returns, so a method can skip checking it.
+    What :func:`build_sorted_query` returns, so a method can skip checking
+    it.  ``i1``, ``first``, ``last`` and ``track`` (which the fast kernels do
+    not read) are computed when first read.  Every track has the same
+    number of samples here.  ``crossings`` (c,): the samples whose interval
+    differs from the sample's before them in the same track.
     """
+
+    def __init__(self, i0, u, t, tracks, offsets, crossings):
+        for name, value in (("i0", i0), ("u", u), ("t", t), ("_tracks", tracks), ("_offsets", offsets),
+                            ("crossings", crossings)):
+            object.__setattr__(self, name, value)
+
+    def _cached(self, name, make):
+        if name not in self.__dict__:
+            object.__setattr__(self, name, make())
+        return self.__dict__[name]
+
+    def _per_track(self, values):
+        return np.repeat(values, len(self.i0) // len(self._tracks))
+
+    i1 = property(lambda self: self._cached("_i1", lambda: self.i0 + 1))
+    first = property(lambda self: self._cached("_first", lambda: self._per_track(self._offsets[self._tracks])))
+    last = property(lambda self: self._cached("_last", lambda: self._per_track(self._offsets[self._tracks + 1] - 1)))
+    track = property(lambda self: self._cached("_track", lambda: self._per_track(self._tracks)))
 
 
 class Method:
@@ -107,6 +128,10 @@ class Method:
         Non-finite output is refused either way.
     continuity : int
         C^k at the keys (slerp 0, squad 1, cubic 2).
+    short_arcs : bool
+        Two samples inside one key interval are never more than a half turn
+        apart (``q·q' >= 0``; slerp, nlerp, screw, dlb, step), so the
+        output's sign continuity needs checking only where samples cross a key.
     """
 
     name: str = ""
@@ -115,6 +140,7 @@ class Method:
     produces_euler: bool = False
     trusted: bool = True
     continuity: int = 0
+    short_arcs: bool = False
 
     def prepare(self, keys: Keys) -> object:
         """Per-key or per-interval tables, built once per ``keybake.evaluate`` call (default: the keys themselves)."""
@@ -273,9 +299,10 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     i0[:] = 0
     i0[0] = lo
     ends = np.cumsum(counts)[:-1]
-    np.add.at(i0, ends[ends < size], 1)
+    ends = ends[ends < size]
+    np.add.at(i0, ends, 1)
     np.cumsum(i0, out=i0)
-    i1 = np.add(i0, 1, out=scratch.get("i1", size, dtype=np.intp))
+    crossings = np.unique(ends[ends % m != 0])  # a sample in another interval than the one before, same track
     first, last = keys.times[off[j0:j1]], keys.times[off[j0 + 1:j1 + 1] - 1]
     t = scratch.get("t", size)
     for row, a, b in zip(t.reshape(nb, m), first, last):  # per track, as extrapolate_times clips (-0.0 stays -0.0)
@@ -286,15 +313,7 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     h = np.take(keys.times[1:] - k0, i0, out=scratch.get("h", size), mode="clip")
     np.divide(u, h, out=u)
     np.clip(u, 0.0, 1.0, out=u)
-    per_track = lambda name, values: _fill_rows(scratch.get(name, size, dtype=np.intp), values, m)  # noqa: E731
-    return SortedQuery(i0, i1, u, per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
-                       per_track("track", np.arange(j0, j1)))
-
-
-def _fill_rows(out, values, m):
-    """``out`` (len(values)·m,) holding each of ``values`` m times in a row."""
-    out.reshape(len(values), m)[:] = values[:, None]
-    return out
+    return SortedQuery(i0, u, t, np.arange(j0, j1), off, crossings)
 
 
 def lerp(a0, a1, u):

@@ -114,7 +114,7 @@ def _end_keys_exact(tab: dict, q: Query, out_t, out_r, out_s) -> None:
     """
     ends = np.flatnonzero(q.u >= 1.0)
     if ends.size:
-        i1 = q.i1[ends]
+        i1 = q.i0[ends] + 1 if isinstance(q, SortedQuery) else q.i1[ends]
         # + 0.0: a key negated for sign continuity would print its zeros as -0.0
         out_t[ends], out_r[ends], out_s[ends] = tab["t0"][i1], tab["q0"][i1] + 0.0, tab["s0"][i1]
 
@@ -133,6 +133,7 @@ def slerp_plain(keys: Keys, q: Query, out_t, out_r, out_s) -> None:
 class Slerp(Method):
     name = "slerp"
     summary = "slerp on the short arc, translation and scale linear"
+    short_arcs = True
 
     def prepare(self, keys):
         return keys, interval_table(keys)
@@ -149,6 +150,7 @@ class Slerp(Method):
 class Nlerp(Method):
     name = "nlerp"
     summary = "normalised lerp of the quaternions, translation and scale linear"
+    short_arcs = True
 
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         _linear_ts(keys, query, out_t, out_s)
@@ -175,6 +177,7 @@ class Euler(Method):
 class Step(Method):
     name = "step"
     summary = "the value of the key at or before the sample (held)"
+    short_arcs = True
     needs_euler = True
     produces_euler = True
 

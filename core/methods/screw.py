@@ -57,6 +57,7 @@ def screw_plain(keys: Keys, q: Query, out_t, out_r, out_s) -> None:
 class Screw(Method):
     name = "screw"
     summary = "ScLERP, constant-speed screw motion (translation along the screw)"
+    short_arcs = True
 
     def prepare(self, keys):
         return keys, screw_table(keys)
@@ -73,6 +74,7 @@ class Screw(Method):
 class Dlb(Method):
     name = "dlb"
     summary = "normalised linear blend of the keys' unit dual quaternions"
+    short_arcs = True
 
     def evaluate(self, keys, query, out_t, out_r, out_s, out_e=None):
         t0, t1 = keys.translation[query.i0], keys.translation[query.i1]
