@@ -54,13 +54,16 @@ def evaluate_u_tables(tables, i0, u, out_r, outs) -> None:
 
 
 def _u_block(tables, i0, u, out_r, outs):
+    # numpy is several times slower on (m, w) views with a row stride than
+    # on one column at a time, so the element-wise steps below go column by
+    # column (the same operations on the same numbers: the same bits).
     k0, powers = tables
     uu = np.empty((len(u), 3))
     uu[:, 0] = u
     np.multiply(u, u, out=uu[:, 1])
     np.multiply(uu[:, 1], u, out=uu[:, 2])
-    v = np.einsum("mk,mkc->mc", uu, np.take(powers, i0, axis=0))
-    base = np.take(k0, i0, axis=0)
+    v = np.einsum("mk,mkc->mc", uu, np.take(powers, i0, axis=0, mode="clip"))
+    base = np.take(k0, i0, axis=0, mode="clip")
     p = v[:, :4]
     theta = np.sqrt(np.einsum("ij,ij->i", p, p))
     half = 0.5 * theta
@@ -68,9 +71,9 @@ def _u_block(tables, i0, u, out_r, outs):
     theta[theta == 0] = 1.0  # sin(θ/2)/θ; where θ = 0, P = 0 and b is irrelevant
     b /= theta
     np.cos(half, out=half)
-    np.multiply(base[:, :4], half[:, None], out=out_r)
-    p *= b[:, None]
-    out_r += p
+    for c in range(4):  # q_i cos(θ/2) + P sin(θ/2)/θ
+        np.multiply(base[:, c], half, out=out_r[:, c])
+        out_r[:, c] += np.multiply(v[:, c], b, out=theta)
     # |P| = θ holds only up to rounding: where the rates are huge (keys an ulp
     # apart) the terms of P(u) cancel and leave a part along q_i, so the sum
     # is renormalised (one norm per sample; exact unit quaternions are unchanged).
@@ -78,6 +81,6 @@ def _u_block(tables, i0, u, out_r, outs):
     out_r /= norm[:, None]
     c = 4
     for o in outs:
-        w = o.shape[1]
-        np.add(v[:, c:c + w], base[:, c:c + w], out=o)
-        c += w
+        for k in range(o.shape[1]):
+            np.add(v[:, c + k], base[:, c + k], out=o[:, k])
+        c += o.shape[1]
