@@ -252,13 +252,20 @@ class Scratch:
     """
 
     def __init__(self):
-        self._arrays = {}
+        self._arrays, self._kept = {}, {}
+
+    def keep(self, name: str, make):
+        """``make()``, computed on the first call for ``name`` and kept (a table shared by every block)."""
+        if name not in self._kept:
+            self._kept[name] = make()
+        return self._kept[name]
 
     def get(self, name: str, m: int, width: int | None = None, dtype=np.float64) -> np.ndarray:
         """The first ``m`` rows of work array ``name``, shape (m,) or (m, width)."""
+        shape = (m,) if width is None else (m, width)
         a = self._arrays.get(name)
-        if a is None or a.shape[0] < m:
-            a = self._arrays[name] = np.empty((m,) if width is None else (m, width), dtype)
+        if a is None or a.shape[0] < m or a.shape[1:] != shape[1:] or a.dtype != dtype:
+            a = self._arrays[name] = np.empty(shape, dtype)
         return a[:m]
 
 
@@ -294,15 +301,11 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     end[lasts - 1] = m
     end[lasts[:-1]] = begin[lasts[:-1]]  # no samples between one track's last key and the next track's first
     counts = end - begin
-    # i0 = lo + (number of interval ends at or before the sample): a cumulative sum of ends
-    i0 = scratch.get("i0", size, dtype=np.intp)
-    i0[:] = 0
-    i0[0] = lo
+    i0 = np.repeat(np.arange(lo, hi - 1), counts)
     ends = np.cumsum(counts)[:-1]
-    ends = ends[ends < size]
-    np.add.at(i0, ends, 1)
-    np.cumsum(i0, out=i0)
-    crossings = np.unique(ends[ends % m != 0])  # a sample in another interval than the one before, same track
+    # a sample in another interval than the one before, same track (ends are sorted: unique by neighbours)
+    ends = ends[(ends % m != 0) & (ends < size)]
+    crossings = ends[np.r_[True, ends[1:] != ends[:-1]]] if ends.size else ends
     first, last = keys.times[off[j0:j1]], keys.times[off[j0 + 1:j1 + 1] - 1]
     t = scratch.get("t", size)
     for row, a, b in zip(t.reshape(nb, m), first, last):  # per track, as extrapolate_times clips (-0.0 stays -0.0)
@@ -310,7 +313,7 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     k0 = keys.times[:-1]
     u = np.take(k0, i0, out=scratch.get("u", size), mode="clip")
     np.subtract(t, u, out=u)
-    h = np.take(keys.times[1:] - k0, i0, out=scratch.get("h", size), mode="clip")
+    h = np.take(scratch.keep("widths", lambda: keys.times[1:] - k0), i0, out=scratch.get("h", size), mode="clip")
     np.divide(u, h, out=u)
     np.clip(u, 0.0, 1.0, out=u)
     return SortedQuery(i0, u, t, np.arange(j0, j1), off, crossings)

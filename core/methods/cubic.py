@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Method, keys_at_ends
+from .base import Method, Scratch, keys_at_ends
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
     RaggedBlockTridiagonal, acceleration_term, apply_right_jacobian, horner_derivative, interval_lengths,
@@ -298,7 +298,7 @@ def _rotvec_at(state, i0, tau):
 
 def evaluate_cubic(state, query, out_t, out_r, out_s) -> None:
     """Fill (m, 3/4/3) buffers at samples ``(i0, u)`` (interval i0, parameter u in [0, 1])."""
-    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [out_t, out_s])
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [out_t, out_s], state.setdefault("scratch", Scratch()))
 
 
 def derivative_cubic(state, query, order: int):

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Method, keys_at_ends
+from .base import Method, Scratch, keys_at_ends
 from .cubic import interval_rotvecs, rotation_coefficients, spline_rates
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
@@ -110,7 +110,8 @@ def evaluate_screw_spline(state, query, out_t, out_r, out_s) -> None:
     """
     m = len(query.u)
     phi, rho = np.empty((m, 3)), np.empty((m, 3))
-    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [phi, rho, out_t, out_s])
+    evaluate_u_tables(state["u_tables"], query.i0, query.u, out_r, [phi, rho, out_t, out_s],
+                      state.setdefault("scratch", Scratch()))
     alpha, beta = _alpha_beta(phi)
     c = _cross(phi, rho)
     out_t += rho

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_multiply
+from .base import Scratch
 
 __all__ = ["u_tables", "evaluate_u_tables", "BLOCK"]
 
@@ -42,32 +43,37 @@ def u_tables(q, rotvec_coeffs, dt, value_coeffs, extra=()):
 BLOCK = 4096
 
 
-def evaluate_u_tables(tables, i0, u, out_r, outs) -> None:
+def evaluate_u_tables(tables, i0, u, out_r, outs, work: Scratch | None = None) -> None:
     """Fill ``out_r`` (m, 4) with ``q_i exp(φ(u))`` and the arrays ``outs`` with the other polynomials.
 
     ``outs`` are (m, w_k) arrays whose widths partition the remaining columns
-    (the extra polynomials, without constant, then the values).
+    (the extra polynomials, without constant, then the values).  ``work``
+    holds the temporaries (pass the same one for every block of a bake, so
+    they are allocated once).
     """
+    work = Scratch() if work is None else work
     for a in range(0, len(u), BLOCK):
         sl = slice(a, a + BLOCK)
-        _u_block(tables, i0[sl], u[sl], out_r[sl], [o[sl] for o in outs])
+        _u_block(tables, i0[sl], u[sl], out_r[sl], [o[sl] for o in outs], work)
 
 
-def _u_block(tables, i0, u, out_r, outs):
+def _u_block(tables, i0, u, out_r, outs, work):
     # numpy is several times slower on (m, w) views with a row stride than
     # on one column at a time, so the element-wise steps below go column by
     # column (the same operations on the same numbers: the same bits).
     k0, powers = tables
-    uu = np.empty((len(u), 3))
+    m = len(u)
+    uu = work.get("uu", m, 3)
     uu[:, 0] = u
     np.multiply(u, u, out=uu[:, 1])
     np.multiply(uu[:, 1], u, out=uu[:, 2])
-    v = np.einsum("mk,mkc->mc", uu, np.take(powers, i0, axis=0, mode="clip"))
-    base = np.take(k0, i0, axis=0, mode="clip")
+    gathered = np.take(powers, i0, axis=0, mode="clip", out=work.get("powers", m * 3, powers.shape[2]).reshape(m, 3, -1))
+    v = np.einsum("mk,mkc->mc", uu, gathered, out=work.get("v", m, k0.shape[1]))
+    base = np.take(k0, i0, axis=0, mode="clip", out=work.get("base", m, k0.shape[1]))
     p = v[:, :4]
-    theta = np.sqrt(np.einsum("ij,ij->i", p, p))
-    half = 0.5 * theta
-    b = np.sin(half)
+    theta = np.sqrt(np.einsum("ij,ij->i", p, p, out=work.get("theta", m)), out=work.get("theta", m))
+    half = np.multiply(0.5, theta, out=work.get("half", m))
+    b = np.sin(half, out=work.get("b", m))
     theta[theta == 0] = 1.0  # sin(θ/2)/θ; where θ = 0, P = 0 and b is irrelevant
     b /= theta
     np.cos(half, out=half)
@@ -77,7 +83,7 @@ def _u_block(tables, i0, u, out_r, outs):
     # |P| = θ holds only up to rounding: where the rates are huge (keys an ulp
     # apart) the terms of P(u) cancel and leave a part along q_i, so the sum
     # is renormalised (one norm per sample; exact unit quaternions are unchanged).
-    norm = np.sqrt(np.einsum("ij,ij->i", out_r, out_r))
+    norm = np.sqrt(np.einsum("ij,ij->i", out_r, out_r, out=theta), out=theta)
     out_r /= norm[:, None]
     c = 4
     for o in outs:
