@@ -6,7 +6,7 @@ import numpy as np
 from .errors import KeybakeError, warn
 from .fidelity import FIDELITY_KEY, FIDELITY_TOL, check_fidelity, parse_fidelity_tol
 from .methods import Method, build_keys, build_query, get_method
-from .methods.base import Scratch, SortedQuery, build_sorted_query, output_buffers
+from .methods.base import Scratch, build_sorted_query, key_crossings, output_buffers
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import BYTES_PER_SAMPLE, MAX_MEMORY, MAX_SAMPLES, extrapolate_times, sample_times
@@ -220,14 +220,15 @@ def _make_continuous(out_r, sl: slice, m: int, work: Scratch, query, method: Met
 
     A block is whole tracks, or a slice of one track: then the sample before
     it (already continuous) leads, so the flips match those of the whole track.
-    For a method with ``short_arcs`` on a :class:`SortedQuery`, only the pairs
-    of samples across a key can have a negative product: when none has, there
-    is nothing to flip and the other pairs are not computed.
+    For a method with ``short_arcs`` on a sorted query (:func:`key_crossings`),
+    only the pairs of samples across a key can have a negative product: when
+    none has, there is nothing to flip and the other pairs are not computed.
     """
     start = sl.start % m
     rows = out_r[sl.start - (start > 0):sl.stop]
-    if method.short_arcs and isinstance(query, SortedQuery):
-        after = query.crossings + (start > 0)
+    crossings = key_crossings(query)
+    if method.short_arcs and crossings is not None:
+        after = crossings + (start > 0)
         if start > 0:
             after = np.concatenate([[1], after])
         if not np.any(np.einsum("ij,ij->i", rows[after], rows[after - 1]) < 0.0):

@@ -22,7 +22,7 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "SortedQuery", "Scratch", "lerp",
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "key_crossings", "Scratch", "lerp",
            "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
 
 
@@ -36,6 +36,8 @@ class Keys:
     method does not declare ``needs_euler``); order (K,) Euler order of each
     key; offsets (tracks + 1,): track j owns keys offsets[j]:offsets[j+1];
     tracks: the Track objects (so a method can reach ``track.origin``).
+    :func:`build_keys` makes every array float64 (offsets intp) and C-contiguous;
+    methods rely on it and do not cast again.
     """
 
     times: np.ndarray
@@ -74,33 +76,14 @@ class Query:
     track: np.ndarray
 
 
-class SortedQuery(Query):
-    """A :class:`Query` known to bracket: ``i1`` is the key after ``i0`` in its track, ``i0`` non-decreasing.
+def key_crossings(query: Query):
+    """For a Query from :func:`build_sorted_query`: the (c,) samples in another interval than the sample before them (same track).
 
-    What :func:`build_sorted_query` returns, so a method can skip checking
-    it.  ``i1``, ``first``, ``last`` and ``track`` (which the fast kernels do
-    not read) are computed when first read.  Every track has the same
-    number of samples here.  ``crossings`` (c,): the samples whose interval
-    differs from the sample's before them in the same track.
+    Such a Query brackets by construction (``i1`` is the key after ``i0`` in
+    its track, ``i0`` non-decreasing), so a method may skip checking it.
+    None for any other Query (also one rebuilt from its fields).
     """
-
-    def __init__(self, i0, u, t, tracks, offsets, crossings):
-        for name, value in (("i0", i0), ("u", u), ("t", t), ("_tracks", tracks), ("_offsets", offsets),
-                            ("crossings", crossings)):
-            object.__setattr__(self, name, value)
-
-    def _cached(self, name, make):
-        if name not in self.__dict__:
-            object.__setattr__(self, name, make())
-        return self.__dict__[name]
-
-    def _per_track(self, values):
-        return np.repeat(values, len(self.i0) // len(self._tracks))
-
-    i1 = property(lambda self: self._cached("_i1", lambda: self.i0 + 1))
-    first = property(lambda self: self._cached("_first", lambda: self._per_track(self._offsets[self._tracks])))
-    last = property(lambda self: self._cached("_last", lambda: self._per_track(self._offsets[self._tracks + 1] - 1)))
-    track = property(lambda self: self._cached("_track", lambda: self._per_track(self._tracks)))
+    return query.__dict__.get("_crossings")
 
 
 class Method:
@@ -276,7 +259,8 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     range(j0, j1))`` for tracks of two keys or more, but brackets by searching
     each *key* among the sorted times (keys ≪ samples) instead of each sample
     among the keys, and writes into ``scratch`` (the Query's arrays are
-    views, valid until the next call with the same scratch).
+    views, valid until the next call with the same scratch).  The Query also
+    knows where samples cross a key (:func:`key_crossings`).
 
     Parameters
     ----------
@@ -316,7 +300,18 @@ def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) ->
     h = np.take(scratch.keep("widths", lambda: keys.times[1:] - k0), i0, out=scratch.get("h", size), mode="clip")
     np.divide(u, h, out=u)
     np.clip(u, 0.0, 1.0, out=u)
-    return SortedQuery(i0, u, t, np.arange(j0, j1), off, crossings)
+    per_track = lambda name, values: _fill_rows(scratch.get(name, size, dtype=np.intp), values, m)  # noqa: E731
+    query = Query(i0, np.add(i0, 1, out=scratch.get("i1", size, dtype=np.intp)), u,
+                  per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
+                  per_track("track", np.arange(j0, j1)))
+    object.__setattr__(query, "_crossings", crossings)  # not a field: a Query rebuilt from its fields is checked again
+    return query
+
+
+def _fill_rows(out, values, m):
+    """``out`` (len(values)·m,) holding each of ``values`` m times in a row."""
+    out.reshape(len(values), m)[:] = values[:, None]
+    return out
 
 
 def lerp(a0, a1, u):

@@ -24,12 +24,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Method, Scratch, keys_at_ends
+from .base import Scratch
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
-    RaggedBlockTridiagonal, acceleration_term, apply_right_jacobian, horner_derivative, interval_lengths,
+    RaggedBlockTridiagonal, SplineMethod, acceleration_term, apply_right_jacobian, horner_derivative, interval_lengths,
     jacobian_coefficients, not_a_knot_coefficients, quat_from_rotvec, right_jacobian, right_jacobian_inverse,
-    rotvec_from_quat, track_of_key, warn_unconverged,
+    rotvec_from_quat, track_of_key,
 )
 
 __all__ = ["spline_rates", "rotation_coefficients", "prepare_cubic", "evaluate_cubic", "derivative_cubic",
@@ -270,17 +270,16 @@ def prepare_cubic(keys) -> dict:
     """Per-interval tables of ``cubic`` for concatenated keys (see module docstring).
 
     ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
+    (float64 and intp, C-contiguous: not cast again here).
     """
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
-    times = np.asarray(times, dtype=np.float64)
-    offsets = np.asarray(offsets, dtype=np.intp)
     dt, valid = interval_lengths(times, offsets)
     r = interval_rotvecs(rotation, valid)
     w, _, failed = spline_rates(r, None, dt, valid, offsets)
     (c1, c2, c3), _ = rotation_coefficients(r, None, w, None, dt, valid)
     poly = not_a_knot_coefficients(times, np.concatenate([translation, scale], axis=1), offsets)
-    q = np.ascontiguousarray(rotation, dtype=np.float64)
+    q = rotation
     state = dict(q=q, c1=c1, c2=c2, c3=c3, dt=dt, poly=poly, unconverged=failed)
     state["u_tables"] = u_tables(q, (c1, c2, c3), dt, [poly[:, k] for k in range(4)])
     return state
@@ -326,20 +325,9 @@ def derivative_cubic(state, query, order: int):
     return linear, quat_rotate(q, body)
 
 
-class Cubic(Method):
+class Cubic(SplineMethod):
     name = "cubic"
     summary = "C2 splines: scipy's RotationSpline for rotation, not-a-knot cubic for translation and scale"
     continuity = 2
-
-    def prepare(self, keys):
-        state = prepare_cubic(keys)
-        warn_unconverged(keys, state["unconverged"], self.name)
-        state["keys"] = keys
-        return state
-
-    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
-        evaluate_cubic(state, query, out_t, out_r, out_s)
-        keys_at_ends(state["keys"], query, out_t, out_r, out_s)  # polynomials reach the last key only up to rounding
-
-    def derivative(self, state, query, order):
-        return derivative_cubic(state, query, order)
+    prepare_tables, evaluate_tables = staticmethod(prepare_cubic), staticmethod(evaluate_cubic)
+    derivative_tables = staticmethod(derivative_cubic)

@@ -11,9 +11,9 @@ import numpy as np
 
 from ..euler import quat_from_euler
 from ..quaternion import SLERP_EPS, quat_slerp
-from .base import Keys, Method, Query, Scratch, SortedQuery, lerp_keys, unit
+from .base import Keys, Method, Query, Scratch, key_crossings, lerp_keys, unit
 
-__all__ = ["Slerp", "Nlerp", "Euler", "Step", "interval_table", "evaluate_intervals", "slerp_plain"]
+__all__ = ["Slerp", "Nlerp", "Euler", "Step", "IntervalMethod", "interval_table", "evaluate_intervals", "slerp_plain"]
 
 
 # -- fast slerp / screw: precompute per key interval, gather once per sample --
@@ -58,7 +58,7 @@ def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
     temporaries never page-fault in again) and combined in place.
     """
     i0 = q.i0
-    sorted_query = isinstance(q, SortedQuery)  # brackets by construction
+    sorted_query = key_crossings(q) is not None  # brackets by construction
     if not sorted_query and not np.array_equal(tab["next"][i0], q.i1):
         return False
     m = len(i0)
@@ -114,7 +114,7 @@ def _end_keys_exact(tab: dict, q: Query, out_t, out_r, out_s) -> None:
     """
     ends = np.flatnonzero(q.u >= 1.0)
     if ends.size:
-        i1 = q.i0[ends] + 1 if isinstance(q, SortedQuery) else q.i1[ends]
+        i1 = q.i1[ends]
         # + 0.0: a key negated for sign continuity would print its zeros as -0.0
         out_t[ends], out_r[ends], out_s[ends] = tab["t0"][i1], tab["q0"][i1] + 0.0, tab["s0"][i1]
 
@@ -130,21 +130,31 @@ def slerp_plain(keys: Keys, q: Query, out_t, out_r, out_s) -> None:
     out_r[...] = quat_slerp(keys.rotation[q.i0], keys.rotation[q.i1], q.u, shortest_path=False)
 
 
-class Slerp(Method):
-    name = "slerp"
-    summary = "slerp on the short arc, translation and scale linear"
+class IntervalMethod(Method):
+    """slerp and screw: a per-interval table (``table(keys)``), the fast path, and the per-sample ``plain`` formula.
+
+    The plain formula serves queries that do not bracket consecutive keys.
+    """
+
     short_arcs = True
+    table = plain = None
 
     def prepare(self, keys):
-        return keys, interval_table(keys)
+        return keys, self.table(keys)
 
     def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
         keys, tab = state
         if not evaluate_intervals(tab, query, out_t, out_r, out_s):
-            slerp_plain(keys, query, out_t, out_r, out_s)
+            self.plain(keys, query, out_t, out_r, out_s)
 
     def finite_output(self, state):
         return state[1]["bounded"]
+
+
+class Slerp(IntervalMethod):
+    name = "slerp"
+    summary = "slerp on the short arc, translation and scale linear"
+    table, plain = staticmethod(interval_table), staticmethod(slerp_plain)
 
 
 class Nlerp(Method):

@@ -6,7 +6,7 @@ import numpy as np
 from ..dualquat import dq_from_quat_translation, dq_normalize, quat_translation_from_dq, sclerp_quat_translation
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .base import Keys, Method, Query, keys_at_ends, lerp, lerp_keys
-from .linear import _bounded, evaluate_intervals, interval_table
+from .linear import IntervalMethod, _bounded, interval_table
 
 __all__ = ["Screw", "Dlb", "screw_table", "screw_plain"]
 
@@ -54,21 +54,10 @@ def screw_plain(keys: Keys, q: Query, out_t, out_r, out_s) -> None:
     out_s[...] = lerp_keys(keys.scale, q)
 
 
-class Screw(Method):
+class Screw(IntervalMethod):
     name = "screw"
     summary = "ScLERP, constant-speed screw motion (translation along the screw)"
-    short_arcs = True
-
-    def prepare(self, keys):
-        return keys, screw_table(keys)
-
-    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
-        keys, tab = state
-        if not evaluate_intervals(tab, query, out_t, out_r, out_s):
-            screw_plain(keys, query, out_t, out_r, out_s)
-
-    def finite_output(self, state):
-        return state[1]["bounded"]
+    table, plain = staticmethod(screw_table), staticmethod(screw_plain)
 
 
 class Dlb(Method):

@@ -22,12 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
-from .base import Method, Scratch, keys_at_ends
+from .base import Scratch
 from .cubic import interval_rotvecs, rotation_coefficients, spline_rates
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
     acceleration_term, interval_lengths, jacobian_coefficients, not_a_knot_coefficients, quat_from_rotvec,
-    warn_unconverged,
+    SplineMethod,
 )
 
 __all__ = ["prepare_screw_spline", "evaluate_screw_spline", "derivative_screw_spline", "se3_log_translation"]
@@ -48,13 +48,10 @@ def prepare_screw_spline(keys) -> dict:
     """Per-interval tables of ``screw-spline`` for concatenated keys.
 
     ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
+    (float64 and intp, C-contiguous: not cast again here).
     """
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
-    times = np.asarray(times, dtype=np.float64)
-    offsets = np.asarray(offsets, dtype=np.intp)
-    rotation = np.ascontiguousarray(rotation, dtype=np.float64)
-    translation = np.asarray(translation, dtype=np.float64)
     dt, valid = interval_lengths(times, offsets)
     r = interval_rotvecs(rotation, valid)
     rho = np.zeros_like(r)
@@ -63,8 +60,8 @@ def prepare_screw_spline(keys) -> dict:
     rho[iv] = se3_log_translation(r[iv], local)
     w, w_d, failed = spline_rates(r, rho, dt, valid, offsets, newton=True)
     (c1, c2, c3), (d1, d2, d3) = rotation_coefficients(r, rho, w, w_d, dt, valid)
-    poly = not_a_knot_coefficients(times, np.asarray(scale, dtype=np.float64), offsets)
-    state = dict(q=rotation, p=np.ascontiguousarray(translation), c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
+    poly = not_a_knot_coefficients(times, scale, offsets)
+    state = dict(q=rotation, p=translation, c1=c1, c2=c2, c3=c3, d1=d1, d2=d2, d3=d3,
                  dt=dt, poly=poly, unconverged=failed)
     # sample tables: φ and ρ rotated into the parent frame once per interval (R(a × b) = Ra × Rb)
     parent = [[quat_rotate(rotation, c) for c in cs] for cs in ((c1, c2, c3), (d1, d2, d3))]
@@ -165,21 +162,9 @@ def derivative_screw_spline(state, query, order: int):
     return quat_rotate(q, vd_b + np.cross(w_b, v_b)), quat_rotate(q, wd_b)
 
 
-
-class ScrewSpline(Method):
+class ScrewSpline(SplineMethod):
     name = "screw-spline"
     summary = "C2 rigid-motion spline on dual quaternions (screw coordinates); ScLERP for keys on one screw"
     continuity = 2
-
-    def prepare(self, keys):
-        state = prepare_screw_spline(keys)
-        warn_unconverged(keys, state["unconverged"], self.name)
-        state["keys"] = keys
-        return state
-
-    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
-        evaluate_screw_spline(state, query, out_t, out_r, out_s)
-        keys_at_ends(state["keys"], query, out_t, out_r, out_s)  # polynomials reach the last key only up to rounding
-
-    def derivative(self, state, query, order):
-        return derivative_screw_spline(state, query, order)
+    prepare_tables, evaluate_tables = staticmethod(prepare_screw_spline), staticmethod(evaluate_screw_spline)
+    derivative_tables = staticmethod(derivative_screw_spline)

@@ -29,9 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import SLERP_EPS, quat_conjugate, quat_multiply, quat_slerp
-from .base import Method, keys_at_ends
 from .spline_support import (
-    cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
+    SplineMethod, cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
     rotvec_from_quat, track_of_key,
 )
 
@@ -58,17 +57,16 @@ def prepare_squad(keys) -> dict:
     """Inner points and Hermite tables of ``squad`` for concatenated keys.
 
     ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,).
+    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
+    (float64 and intp, C-contiguous: not cast again here).
     """
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
-    times = np.asarray(times, dtype=np.float64)
-    offsets = np.asarray(offsets, dtype=np.intp)
-    q = np.ascontiguousarray(rotation, dtype=np.float64)
+    q = rotation
     K = len(times)
     dt, valid = interval_lengths(times, offsets)
     inner = q.copy()
     mid = _interior(offsets, K)
-    values = np.concatenate([translation, scale], axis=1).astype(np.float64)
+    values = np.concatenate([translation, scale], axis=1)
     slopes = np.zeros_like(values)
     iv = np.flatnonzero(valid)
     chord = np.zeros_like(values)
@@ -153,19 +151,9 @@ def derivative_squad(state, query, order: int):
     return linear, 2.0 * quat_multiply(dq, quat_conjugate(f[2]))[:, 1:]
 
 
-class Squad(Method):
+class Squad(SplineMethod):
     name = "squad"
     summary = "Shoemake's squad (C1 on uneven times), Catmull-Rom translation and scale; local"
     continuity = 1
-
-    def prepare(self, keys):
-        state = prepare_squad(keys)
-        state["keys"] = keys
-        return state
-
-    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
-        evaluate_squad(state, query, out_t, out_r, out_s)
-        keys_at_ends(state["keys"], query, out_t, out_r, out_s)  # polynomials reach the last key only up to rounding
-
-    def derivative(self, state, query, order):
-        return derivative_squad(state, query, order)
+    prepare_tables, evaluate_tables = staticmethod(prepare_squad), staticmethod(evaluate_squad)
+    derivative_tables = staticmethod(derivative_squad)
