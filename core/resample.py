@@ -128,7 +128,7 @@ def _evaluate(tracks, times, meth: Method, extrapolate: str):
             if check:
                 finite = finite and all(_all_finite(a) for a in outs)
             _make_continuous(out_r, sl, m, work, query, meth)
-            zero_scale = zero_scale or bool(np.equal(outs[2], 0.0, out=work.get("zero", outs[2].shape[0], 3, bool)).any())
+            zero_scale = zero_scale or bool(np.equal(outs[2], 0.0, out=work.get("zero", len(outs[2]), 3, bool)).any())
     if not finite:
         _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     for a in (out_t, out_r, out_s, out_e):

@@ -22,8 +22,8 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "key_crossings", "Scratch", "lerp",
-           "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "key_crossings", "Scratch",
+           "lerp", "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class Query:
 
 
 def key_crossings(query: Query):
-    """For a Query from :func:`build_sorted_query`: the (c,) samples in another interval than the sample before them (same track).
+    """For a Query from :func:`build_sorted_query`: the (c,) samples in another interval than the one before (same track).
 
     Such a Query brackets by construction (``i1`` is the key after ``i0`` in
     its track, ``i0`` non-decreasing), so a method may skip checking it.
