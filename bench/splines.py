@@ -3,16 +3,18 @@ scipy's RotationSpline (+ CubicSpline) evaluated per track on the same data.
 
 Usage::
 
-    python bench/splines.py [--size tiny|small|full] [--repeat N] [--json OUT]
+    python bench/splines.py [--size tiny|small|full] [--repeat N] [--procs N] [--json OUT]
 
 Data (``full``): 300 tracks x 50 uneven keys (random-walk rotations, steps up
 to 90 deg; random-walk translations), every track sampled at the same 10,001
 times across its key range: 3,000,300 samples per method.  keybake runs the
 whole resample maths (``keybake.evaluate``: prepare + evaluate, all tracks at
 once); the baselines build one scipy spline per track and evaluate it.
-"warm" is the median of ``--repeat`` interleaved runs in this process;
-"cold" is the first call of that method in a fresh Python process (imports
-done, nothing of the method evaluated yet).  keybake's ``slerp`` on the same
+Times are CPU seconds (``time.process_time``: the shared, loaded machine
+disturbs them less than wall time).  "warm" is the median of ``--repeat``
+interleaved runs in this process; "cold" is the median over ``--procs``
+fresh Python processes of the first call of that method (imports done,
+nothing of the method evaluated yet).  keybake's ``slerp`` on the same
 data is listed as the floor: the part of ``keybake.evaluate`` every method
 pays (bracketing, extrapolation, sign continuity, finiteness check).  Targets (issue 11): cubic >= 5x
 scipy RotationSpline per track; screw-spline time <= 3x keybake's cubic time.
@@ -20,8 +22,10 @@ scipy RotationSpline per track; screw-spline time <= 3x keybake's cubic time.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -32,7 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 import keybake  # noqa: E402
-from run import interleaved, rot_err  # noqa: E402
+from run import rot_err  # noqa: E402
 
 SIZES = {"tiny": (4, 12, 201, 1), "small": (30, 50, 10_001, 3), "full": (300, 50, 10_001, 3)}
 METHODS = ("cubic", "squad", "screw-spline")
@@ -84,13 +88,27 @@ def run_scipy_full(tracks, times):
 
 
 def cold(size, name):
-    """Seconds of the first call of ``name`` in a fresh process."""
+    """CPU seconds of the first call of ``name`` in a fresh process."""
     code = (f"import sys, time; sys.path.insert(0, {HERE!r}); import splines as b; "
-            f"tr, ts = b.make_data(*b.SIZES[{size!r}][:3]); t0 = time.perf_counter(); "
+            f"tr, ts = b.make_data(*b.SIZES[{size!r}][:3]); t0 = time.process_time(); "
             f"(b.run_scipy_rotation(tr, ts) if {name!r} == 'scipy' else b.run_keybake({name!r}, tr, ts)); "
-            f"print(time.perf_counter() - t0)")
+            f"print(time.process_time() - t0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.split()[-1])
+
+
+def interleaved_cpu(fns: dict, repeat: int) -> dict:
+    """Each callable ``repeat`` times, interleaved: {name: (median CPU seconds, last result)}."""
+    times = {k: [] for k in fns}
+    last = {}
+    for _ in range(repeat):
+        for name, fn in fns.items():
+            last.pop(name, None)  # the previous result must not weigh on this run
+            gc.collect()
+            t0 = time.process_time()
+            last[name] = fn()
+            times[name].append(time.process_time() - t0)
+    return {k: (statistics.median(v), last[k]) for k, v in times.items()}
 
 
 def main(argv=None):
@@ -98,6 +116,7 @@ def main(argv=None):
     ap.add_argument("--size", choices=SIZES, default="full")
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--procs", type=int, default=3, help="fresh processes per method for the cold time")
     args = ap.parse_args(argv)
     n_tracks, n_keys, n_samples, repeat = SIZES[args.size]
     repeat = args.repeat or repeat
@@ -106,11 +125,16 @@ def main(argv=None):
     fns = {m: (lambda m=m: run_keybake(m, tracks, times)) for m in METHODS + ("slerp",)}
     fns["scipy RotationSpline"] = lambda: run_scipy_rotation(tracks, times)
     fns["scipy RotationSpline+CubicSpline"] = lambda: run_scipy_full(tracks, times)
-    warm = interleaved(fns, repeat)
-    colds = {m: cold(args.size, m) for m in METHODS + ("slerp", "scipy")}
+    warm = interleaved_cpu(fns, repeat)
+    cold_runs = {m: [] for m in METHODS + ("slerp", "scipy")}
+    for _ in range(args.procs):  # interleaved fresh processes
+        for m in cold_runs:
+            cold_runs[m].append(cold(args.size, m))
+    colds = {m: statistics.median(v) for m, v in cold_runs.items()}
     base = warm["scipy RotationSpline"][0]
     print(f"{n_tracks} tracks x {n_keys} uneven keys -> {n_samples} samples each ({samples:,} samples); "
-          f"warm = median of {repeat}")
+          f"CPU s, warm = median of {repeat}, cold = median of {args.procs} fresh processes; "
+          f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'method':34s} {'warm s':>8s} {'samples/s':>12s} {'cold s':>8s} {'vs scipy RS':>12s}")
     rows = {}
     for name, (sec, _) in warm.items():
@@ -124,13 +148,15 @@ def main(argv=None):
     print(f"cubic vs scipy: rotation 1-|q.q'| {agree['rotation']:.2e}, translation {agree['translation']:.2e}, "
           f"scale {agree['scale']:.2e}")
     cubic_ratio = base / warm["cubic"][0]
+    cold_ratio = colds["scipy"] / colds["cubic"]
     screw_ratio = warm["screw-spline"][0] / warm["cubic"][0]
-    print(f"target cubic >= 5x scipy RotationSpline: {cubic_ratio:.2f}x ({'met' if cubic_ratio >= 5 else 'NOT met'})")
+    print(f"target cubic >= 5x scipy RotationSpline: warm {cubic_ratio:.2f}x, cold {cold_ratio:.2f}x "
+          f"({'met' if min(cubic_ratio, cold_ratio) >= 5 else 'NOT met'})")
     print(f"target screw-spline <= 3x keybake cubic time: {screw_ratio:.2f}x ({'met' if screw_ratio <= 3 else 'NOT met'})")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(dict(size=args.size, rows=rows, agreement=agree, cubic_ratio=cubic_ratio,
-                           screw_over_cubic=screw_ratio), f, indent=1)
+                           cubic_cold_ratio=cold_ratio, screw_over_cubic=screw_ratio), f, indent=1)
 
 
 if __name__ == "__main__":
