@@ -7,6 +7,7 @@ import sys
 import click
 
 import keybake
+from keybake.errors import KeybakeError
 from keybake.formats.atomic import check_destination
 from keybake.methods import METHODS
 from keybake.skin import DEFAULT_BLOCK, SKINNING_CHOICES
@@ -43,26 +44,31 @@ class JointMethodType(MethodType):
 @click.option("--skinning", type=click.Choice(SKINNING_CHOICES), default="source", show_default=True,
               help="Blend: dual-quaternion, linear, or each prim's own primvars:skel:skinningMethod.")
 @click.option("--block", type=int, default=DEFAULT_BLOCK, show_default=True,
-              help="(sample, vertex) pairs skinned at once; bounds memory.")
+              help="(sample, vertex) pairs skinned and written at once; bounds memory.")
+@click.option("--space", type=click.Choice(("world", "skel")), default=None,
+              help="Space of a mesh sequence's points (default world; skel: the skeleton's space, "
+                   "docs/skinning.md). An overlay is always in each prim's own space.")
 @sampling_options
 @report_option
 @dry_run_option
 @common_options
-def command(input_path, output, skinning, block, method, report, dry_run, **kw):
-    """Deform every skinned mesh of a USD stage at new sample times.
+def command(input_path, output, skinning, block, space, method, report, dry_run, **kw):
+    """Deform every skinned mesh of a USD stage or glTF file at new sample times.
 
     The joints move between their keys by --method (or, with --method
-    source, as UsdSkel plays them); the points are written as time samples
-    in a USD overlay that sublayers INPUT, or as a mesh sequence.
+    source, as UsdSkel or the glTF samplers play them); the points are
+    written as time samples in a USD overlay that sublayers INPUT (USD
+    input), or as a mesh sequence (USD or glTF input).
 
     \b
     Examples:
       keybake skin character.usda -o baked.usda --fps 60 --method screw
       keybake skin character.usda -o baked.usdc --skinning dqs --step 0.5
       keybake skin character.usda -o frames/body_####.ply --fps 30
+      keybake skin character.glb -o frames/body_####.glb --fps 30 --skinning dqs --space skel
       keybake skin character.usda -o baked.usda --dry-run --report - | jq .samples
     """
-    from keybake.skin.bake import bake_skinning  # OpenUSD is imported when a stage is skinned, not for --help
+    from keybake.skin import bake_any
     from keybake.skin.sequence import save_sequence
     from keybake.skin.write import check_skin_output, save_skin
 
@@ -73,20 +79,27 @@ def command(input_path, output, skinning, block, method, report, dry_run, **kw):
             check_destination(sequence_paths(output, 1)[0])
         else:
             check_skin_output(output)
+            if space is not None:
+                raise KeybakeError(f"expected a mesh-sequence output (NAME_####.ply) for {space} space, "
+                                   "got a USD overlay (always in each prim's own space)", param="space")
         sampling = {k: kw[k] for k in SAMPLING}
-        with _bar(s) as progress:
-            bake = bake_skinning(input_path, method=method, skinning=skinning, block=block, progress=progress,
-                                 **sampling)
+        bake = bake_any(input_path, method=method, skinning=skinning, block=block,
+                        space=(space or "world") if sequence else "prim", overlay=not sequence, **sampling)
         outputs = sequence_paths(output, len(bake.times)) if sequence else [output]
-        if not dry_run:
-            if sequence:
+        with _bar(s) as progress:
+            bake.progress = progress
+            if dry_run:  # skin every block (the same failures), write nothing
+                for path in bake.prims:
+                    for _ in bake.blocks(path):
+                        pass
+            elif sequence:
                 save_sequence(bake, output)
             else:
                 save_skin(bake, output)
         emit_report(RunReport("skin", dry_run=dry_run).set(
-            inputs=[input_path], outputs=outputs, prims=len(bake.points), samples=len(bake.times),
-            vertices=sum(int(p.shape[1]) for p in bake.points.values()), warnings=list(s.warnings)), report)
-        s.progress(f"keybake: skinned {len(bake.points)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
+            inputs=[input_path], outputs=outputs, prims=len(bake.prims), samples=len(bake.times),
+            vertices=sum(p.vertices for p in bake.prims.values()), warnings=list(s.warnings)), report)
+        s.progress(f"keybake: skinned {len(bake.prims)} prim(s) x {len(bake.times)} samples {input_path} -> {output}")
 
 
 @contextlib.contextmanager

@@ -8,12 +8,12 @@ which is what ``UsdSkel.BakeSkinning`` uses).  Then (see :mod:`.usd`)
 skeleton-space composition, skinning matrices, the blend
 (:func:`keybake.skin.lbs` / :func:`keybake.skin.dqs`, or each prim's own
 ``primvars:skel:skinningMethod`` for ``skinning="source"``) and the move
-into the prim's space.
+into the requested space.  Points are computed block by block when they are
+written (:class:`~keybake.skin.result.SkinBake`).
 """
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Usd
@@ -22,58 +22,23 @@ from ..errors import KeybakeError, warn
 from ..formats.usd.diagnostics import captured_diagnostics, open_stage
 from ..formats.usd.read import read_usd
 from ..matrix import matrix_from_trs
-from ..model import Animation
-from ..resample import resample
 from . import SKINNING_CHOICES
 from .blend import DEFAULT_BLOCK, dqs, lbs
-from .usd import find_rigs, gprim_from_skel, skel_space
+from .result import SPACES, SkinBake, SkinPrim, sample_times
+from .usd import find_rigs, gprim_from_skel, skel_space, skel_to_world
 
 __all__ = ["bake_skinning", "SkinBake", "SKINNING_CHOICES"]
 
 _BLEND = {"lbs": lbs, "dqs": dqs}
 
 
-@dataclass
-class SkinBake:
-    """Baked points: ``times`` (S,) and, per skinned prim path, points (S, V, 3) in the prim's own space
-    (and ``normals`` (S, N, 3) where the prim has vertex or faceVarying normals);
-    ``transforms``: per rigidly skinned prim that is not point-based, its new
-    local transform (S, 4, 4), column-vector.
-
-    ``animation`` carries the source's timing and metadata (and its path,
-    which the overlay sublayers); ``roots`` are the SkelRoot paths whose
-    skinning the overlay switches off (the points are already deformed).
-    """
-
-    animation: Animation
-    times: np.ndarray
-    points: dict = field(default_factory=dict)
-    normals: dict = field(default_factory=dict)
-    transforms: dict = field(default_factory=dict)
-    skinning: dict = field(default_factory=dict)
-    roots: list = field(default_factory=list)
-
-
-def _sample_times(animation: Animation, method: str, options: dict) -> tuple[np.ndarray, dict]:
-    """The sample times (resample's own rules and checks) and the joint tracks baked at them."""
-    tracks = animation.tracks
-    stand_in = method == "source"  # the times do not depend on the method: any evaluates them
-    if not tracks:  # nothing animated: one sample at the start
-        t0 = animation.start_time_code if animation.start_time_code is not None else 0.0
-        return np.array([float(t0)]), {}
-    baked = resample(animation, method="slerp" if stand_in else method, **options)
-    times = np.asarray(baked.tracks[0].times)
-    joints = {} if stand_in else {(t.name, t.joint): t for t in baked.tracks if t.joint is not None}
-    return times, joints
-
-
-def _locals_from_tracks(rig, joints: dict, n: int) -> np.ndarray:
-    """(S, J, 4, 4) joint-local transforms from keybake's baked joint tracks, rest pose elsewhere."""
+def _locals_from_tracks(rig, joints: dict, ss: slice, n: int) -> np.ndarray:
+    """(n, J, 4, 4) joint-local transforms of samples ``ss`` from keybake's baked joint tracks, rest pose elsewhere."""
     local = np.broadcast_to(rig.rest, (n,) + rig.rest.shape).copy()
     for j, name in enumerate(rig.joints):
         track = joints.get((rig.anim, name)) if rig.anim_joint[j] >= 0 else None
         if track is not None:
-            local[:, j] = matrix_from_trs(track.translation, track.rotation, track.scale)
+            local[:, j] = matrix_from_trs(track.translation[ss], track.rotation[ss], track.scale[ss])
     return local
 
 
@@ -96,23 +61,72 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(n > 0, n, 1.0)
 
 
-def _skin_normals(prim, kind: str, matrices, to_gprim, block: int) -> np.ndarray:
-    """Normals (S, N, 3) skinned as UsdSkel does: by the inverse transposes, each normal with its point's influences.
+def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """(S, 4, 4) affine matrices applied to (S, V, 3) points."""
+    return np.einsum("sij,svj->svi", m[:, :3, :3], pts) + m[:, None, :3, 3]
 
-    ``n_skel = unit(blend(N_j, geomBind⁻ᵀ n))`` with ``N_j = M_j⁻ᵀ`` (LBS, or
-    DQS of the N_j), then ``n_gprim = G⁻ᵀ n_skel`` for ``G`` = skel to
-    gprim space (not renormalised, as UsdSkel.BakeSkinning leaves it).
-    """
-    rest = prim.normals @ _inverse_transpose(prim.geom_bind)[:3, :3].T
-    pts = prim.normal_points
-    skel_n = _unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts], _inverse_transpose(matrices),
-                                block=block))
-    return np.einsum("sij,svj->svi", _inverse_transpose(to_gprim)[:, :3, :3], skel_n)
+
+class _RigJob:
+    """How to skin one rig's prims for any run of samples (joint matrices computed per block)."""
+
+    def __init__(self, stage, rig, times, method: str, joints: dict, space: str, block: int):
+        self.stage, self.rig, self.times, self.method = stage, rig, times, method
+        self.joints, self.space, self.block = joints, space, block
+
+    def matrices(self, ss: slice) -> np.ndarray:
+        """Skinning matrices (len, J, 4, 4) ``skel_j · bind_j⁻¹`` of samples ``ss``."""
+        times = self.times[ss]
+        local = (_locals_from_usdskel(self.rig, times) if self.method == "source"
+                 else _locals_from_tracks(self.rig, self.joints, ss, len(times)))
+        return skel_space(self.rig, local) @ np.linalg.inv(self.rig.bind)
+
+    def to_space(self, prim, ss: slice) -> np.ndarray:
+        """(len, 4, 4) from skeleton space to the bake's space (identity for ``skel``)."""
+        times = self.times[ss]
+        if self.space == "prim":
+            return gprim_from_skel(self.stage, self.rig.skeleton, prim.path, times)
+        if self.space == "world":
+            return skel_to_world(self.stage, self.rig.skeleton, times)
+        return np.broadcast_to(np.eye(4), (len(times), 4, 4))
+
+    def skel_points(self, prim, kind: str, ss: slice) -> np.ndarray:
+        rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
+        return _BLEND[kind](rest, prim.joint_indices, prim.weights, self.matrices(ss), block=self.block)
+
+    def points(self, prim, kind: str):
+        return lambda ss: _apply(self.to_space(prim, ss), self.skel_points(prim, kind, ss))
+
+    def normals(self, prim, kind: str):
+        """Normals skinned as UsdSkel does: by the inverse transposes, each normal with its point's influences.
+
+        ``n_skel = unit(blend(N_j, geomBind⁻ᵀ n))`` with ``N_j = M_j⁻ᵀ`` (LBS,
+        or DQS of the N_j), then ``n = G⁻ᵀ n_skel`` for ``G`` = skel to the
+        bake's space (not renormalised, as UsdSkel.BakeSkinning leaves it).
+        """
+        rest = prim.normals @ _inverse_transpose(prim.geom_bind)[:3, :3].T
+        pts = prim.normal_points
+
+        def compute(ss):
+            skel_n = _unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts],
+                                        _inverse_transpose(self.matrices(ss)), block=self.block))
+            return np.einsum("sij,svj->svi", _inverse_transpose(self.to_space(prim, ss))[:, :3, :3], skel_n)
+
+        return compute
+
+    def rigid_transform(self, prim, kind: str) -> np.ndarray:
+        """A rigid prim's new local transform (S, 4, 4): its skinned frame, in its parent's space."""
+        every = slice(0, len(self.times))
+        skel_pts = self.skel_points(prim, kind, every)
+        frame = np.zeros((len(self.times), 4, 4))
+        frame[:, :3, :3] = np.swapaxes(skel_pts[:, 1:] - skel_pts[:, :1], 1, 2)
+        frame[:, :3, 3] = skel_pts[:, 0]
+        frame[:, 3, 3] = 1.0
+        return gprim_from_skel(self.stage, self.rig.skeleton, prim.path, self.times, parent=True) @ frame
 
 
 def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", block: int = DEFAULT_BLOCK,
-                  label: str | None = None, progress=None, **sampling) -> SkinBake:
-    """Deform every skinned point-based prim of a USD stage at the sample times.
+                  space: str = "prim", label: str | None = None, progress=None, **sampling) -> SkinBake:
+    """Prepare the skinning of every skinned point-based prim of a USD stage at the sample times.
 
     Parameters
     ----------
@@ -125,10 +139,14 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
     skinning : {"source", "dqs", "lbs"}
         The blend; ``source`` honours each prim's ``primvars:skel:skinningMethod``.
     block : int
-        (sample, vertex) pairs per block of the blend.
+        (sample, vertex) pairs per block of the blend and of the output.
+    space : {"prim", "world", "skel"}
+        Space of the points: each prim's own (what an overlay needs), the
+        world, or the Skeleton prim's space (``p_skel``: before
+        ``skelLocalToWorld``).
     progress : callable, optional
-        Called as ``progress(done, total)`` in (sample × point) pairs after
-        each prim (the command line draws a bar from it on a terminal).
+        Called as ``progress(done, total)`` in (sample × point) pairs as
+        blocks of points are computed.
     **sampling
         ``fps``, ``step``, ``times``, ``start``, ``end``, ``keep_keys``,
         ``extrapolate``, ``max_samples``: as for :func:`keybake.resample`.
@@ -136,9 +154,13 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
     Returns
     -------
     SkinBake
+        Points are computed when read or written (block by block); rigid
+        prims' transforms are computed here.
     """
     if skinning not in SKINNING_CHOICES:
         raise KeybakeError(f"expected one of {', '.join(SKINNING_CHOICES)}, got {skinning!r}", param="skinning")
+    if space not in SPACES:
+        raise KeybakeError(f"expected one of {', '.join(SPACES)}, got {space!r}", param="space")
     path = str(path)
     file = label or path
     stage = open_stage(path, file)
@@ -152,40 +174,26 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
     anims = {r.anim for r in rigs}
     joint_anim = animation.replace(tracks=[t for t in animation.tracks if t.joint is not None and t.name in anims])
     try:
-        times, joints = _sample_times(joint_anim if joint_anim.tracks else animation, method, sampling)
+        times, joints = sample_times(joint_anim if joint_anim.tracks else animation, method, sampling)
     except KeybakeError as err:
         raise err.with_context(file=file)
-    bake = SkinBake(animation=animation, times=times)
-    total = len(times) * sum(len(p.points) for r in rigs for p in r.prims)
-    done = 0
+    bake = SkinBake(animation=animation, times=times, space=space, block=block, progress=progress)
     with captured_diagnostics():
         for rig in rigs:
-            local = _locals_from_usdskel(rig, times) if method == "source" else _locals_from_tracks(rig, joints, len(times))
-            matrices = skel_space(rig, local) @ np.linalg.inv(rig.bind)
+            job = _RigJob(stage, rig, times, method, joints, space, block)
             for prim in rig.prims:
                 if prim.normals_skipped:
                     warn(f"{prim.normals_skipped} are not deformed (only vertex and faceVarying normals are)",
                          file=file, track=prim.path)
                 kind = prim.skinning if skinning == "source" else skinning
-                rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
-                skel_pts = _BLEND[kind](rest, prim.joint_indices, prim.weights, matrices, block=block)
-                bake.skinning[prim.path] = kind
-                done += len(times) * len(prim.points)
-                if progress is not None:
-                    progress(done, total)
-                if prim.rigid:  # the skinned frame is the new transform, in the parent's space
-                    frame = np.zeros((len(times), 4, 4))
-                    frame[:, :3, :3] = np.swapaxes(skel_pts[:, 1:] - skel_pts[:, :1], 1, 2)
-                    frame[:, :3, 3] = skel_pts[:, 0]
-                    frame[:, 3, 3] = 1.0
-                    bake.transforms[prim.path] = gprim_from_skel(stage, rig.skeleton, prim.path, times,
-                                                                 parent=True) @ frame
+                if prim.rigid:
+                    bake.skinning[prim.path] = kind
+                    bake.transforms[prim.path] = job.rigid_transform(prim, kind)
                     continue
-                to_gprim = gprim_from_skel(stage, rig.skeleton, prim.path, times)
-                bake.points[prim.path] = np.einsum("sij,svj->svi", to_gprim[:, :3, :3], skel_pts) + to_gprim[:, None, :3, 3]
-                if prim.normals is not None:
-                    bake.normals[prim.path] = _skin_normals(prim, kind, matrices, to_gprim, block)
-    bake.roots = sorted({str(_skel_root(stage, p)) for p in (*bake.points, *bake.transforms)} - {"None"})
+                bake.add(SkinPrim(path=prim.path, vertices=len(prim.points), points=job.points(prim, kind),
+                                  normals=job.normals(prim, kind) if prim.normals is not None else None,
+                                  skinning=kind))
+    bake.roots = sorted({str(_skel_root(stage, p)) for p in (*bake.prims, *bake.transforms)} - {"None"})
     return bake
 
 
@@ -199,4 +207,3 @@ def _skel_root(stage, path: str):
             return prim.GetPath()
         prim = prim.GetParent()
     return None
-

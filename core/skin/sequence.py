@@ -3,8 +3,10 @@
 ``OUT_####.ply`` (or ``.obj``, ``.glb``, ``.stl``): the run of ``#`` is
 replaced by the sample's index, zero-padded to the run's length (at least
 enough digits for the last index).  Each file holds every baked ``Mesh`` of
-the stage in **world space** (a mesh sequence has no hierarchy), its
-polygons fan-triangulated.  Prims without faces (curves, points) and prims
+the stage (or every skinned glTF mesh primitive) in the bake's space —
+**world space** by default (a mesh sequence has no hierarchy), or the
+skeleton's (``space="skel"``) — its polygons fan-triangulated.  Samples are
+skinned and written in blocks (about ``bake.block`` (sample, vertex) pairs).  Prims without faces (curves, points) and prims
 baked as transforms are not in the sequence (reported).  Files are written
 atomically one by one; a failure leaves the files already written.
 """
@@ -75,32 +77,48 @@ def _world(stage, path: str, local: np.ndarray, times) -> np.ndarray:
     return out
 
 
+def _meshes(bake, pattern: str, stage) -> list:
+    """(path, faces) of every prim with faces (its own, or the prim's USD Mesh polygons); warnings for the rest."""
+    meshes = []
+    for path, prim in bake.prims.items():
+        faces = prim.faces if prim.faces is not None else _faces(stage.GetPrimAtPath(path)) if stage else None
+        if faces is None:
+            warn("not a Mesh (no faces): left out of the mesh sequence", file=pattern, track=path)
+            continue
+        meshes.append((path, faces))
+    for path in bake.transforms:
+        warn("baked as a transform, not points: left out of the mesh sequence", file=pattern, track=path)
+    if not meshes:
+        raise KeybakeError("expected at least one skinned Mesh for a mesh sequence, got none", file=pattern)
+    return meshes
+
+
 def save_sequence(bake, pattern) -> list:
-    """Write one mesh file per sample; returns the paths written."""
+    """Write one mesh file per sample, in blocks of samples; returns the paths written.
+
+    Points in ``prim`` space are moved to world space (the prims' USD
+    transforms); ``world`` and ``skel`` points are written as baked.
+    """
     import trimesh
 
     from ..formats.usd.diagnostics import open_stage
 
     source = bake.animation.source_path
-    stage = open_stage(source, source)
+    stage = open_stage(source, source) if bake.space == "prim" or any(
+        p.faces is None for p in bake.prims.values()) else None
     paths = sequence_paths(pattern, len(bake.times))
     check_destination(paths[0])
-    meshes = []
-    for path, points in bake.points.items():
-        faces = _faces(stage.GetPrimAtPath(path))
-        if faces is None:
-            warn("not a Mesh (no faces): left out of the mesh sequence", file=str(pattern), track=path)
-            continue
-        meshes.append((_world(stage, path, points, bake.times), faces))
-    for path in bake.transforms:
-        warn("baked as a transform, not points: left out of the mesh sequence", file=str(pattern), track=path)
-    if not meshes:
-        raise KeybakeError("expected at least one skinned Mesh for a mesh sequence, got none", file=str(pattern))
-    offsets = np.cumsum([0] + [len(p[0]) for p, _ in meshes])
+    meshes = _meshes(bake, str(pattern), stage)
+    offsets = np.cumsum([0] + [bake.prims[p].vertices for p, _ in meshes])
     faces = np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
-    for i, target in enumerate(paths):
-        vertices = np.concatenate([p[i] for p, _ in meshes])
-        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-        with atomic_output(target) as tmp:
-            mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
+    for ss in bake.sample_slices(int(offsets[-1])):
+        block = []
+        for path, _ in meshes:
+            _, pts = next(bake.blocks(path, slices=[ss]))
+            block.append(_world(stage, path, pts, bake.times[ss]) if bake.space == "prim" else pts)
+        vertices = np.concatenate(block, axis=1)
+        for i, target in zip(range(ss.start, ss.stop), paths[ss]):
+            mesh = trimesh.Trimesh(vertices=vertices[i - ss.start], faces=faces, process=False)
+            with atomic_output(target) as tmp:
+                mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
     return paths

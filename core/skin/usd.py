@@ -24,7 +24,7 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from ..errors import KeybakeError, warn
 
-__all__ = ["SkinnedPrim", "Rig", "find_rigs", "skel_space", "gprim_from_skel", "SKINNING_TOKENS"]
+__all__ = ["SkinnedPrim", "Rig", "find_rigs", "skel_space", "gprim_from_skel", "skel_to_world", "SKINNING_TOKENS"]
 
 #: primvars:skel:skinningMethod token -> keybake's name (``--skinning source``).
 SKINNING_TOKENS = {"classicLinear": "lbs", "dualQuaternion": "dqs"}
@@ -228,6 +228,16 @@ def gprim_from_skel(stage: Usd.Stage, skeleton: str, prim: str, times, *, parent
         space = cache.GetParentToWorldTransform(gprim) if parent else cache.GetLocalToWorldTransform(gprim)
         mats.append(np.linalg.solve(_column(space)[0], _column(cache.GetLocalToWorldTransform(skel_prim))[0]))
     out = np.array(mats).reshape(-1, 4, 4)
+    return out if varying else np.broadcast_to(out, (len(times), 4, 4))
+
+
+def skel_to_world(stage: Usd.Stage, skeleton: str, times) -> np.ndarray:
+    """``skelLocalToWorld`` (S, 4, 4) at ``times``, as UsdGeom composes it (once when it cannot vary)."""
+    skel_prim = stage.GetPrimAtPath(skeleton)
+    varying = _might_vary(skel_prim)
+    at = list(times) if varying else [times[0]] if len(times) else []
+    out = np.array([_column(UsdGeom.XformCache(Usd.TimeCode(float(t))).GetLocalToWorldTransform(skel_prim))[0]
+                    for t in at]).reshape(-1, 4, 4)
     return out if varying else np.broadcast_to(out, (len(times), 4, 4))
 
 

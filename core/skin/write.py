@@ -10,7 +10,14 @@ points), through keybake's shared ``.usda`` emitter
 (:func:`keybake.formats.usd.text.time_samples`).  Each SkelRoot whose prims
 were baked is re-typed ``Xform`` in the overlay (as ``UsdSkel.BakeSkinning``
 does), so a UsdSkel-aware reader does not skin the baked points a second
-time.  ``.usdc`` output imports that text and exports it as crate.
+time.  ``.usdc`` output writes that text to a temporary file and exports it
+as crate.
+
+Points and normals are computed and written in blocks of samples
+(:meth:`~keybake.skin.result.SkinBake.blocks`, about ``bake.block``
+(sample, vertex) pairs each), so one prim's baked points are never all in
+memory for ``.usda`` output (``.usdc``: OpenUSD's layer holds every sample,
+as float32, while it exports).
 """
 from __future__ import annotations
 
@@ -25,7 +32,7 @@ from ..formats.usd.diagnostics import captured_diagnostics, open_stage, tf_messa
 from ..formats.usd.text import time_samples
 from .bake import SkinBake
 
-__all__ = ["save_skin", "write_skin_overlay", "overlay_text", "SKIN_EXTENSIONS"]
+__all__ = ["save_skin", "write_skin_overlay", "overlay_text", "overlay_chunks", "SKIN_EXTENSIONS"]
 
 SKIN_EXTENSIONS = (".usda", ".usdc", ".usd")
 
@@ -44,51 +51,92 @@ def _header(bake: SkinBake, sublayer: str | None) -> str:
     return "#usda 1.0\n(\n" + "".join(f"    {k} = {v}\n" for k, v in meta) + ")\n\n"
 
 
+def _in_blocks(type_name: str, name: str, times, blocks, indent: str, precision: str):
+    """``time_samples`` text of (slice, values) blocks, chunk by chunk: one attribute, samples in order."""
+    tail = f"{indent}}}\n"
+    head_done = False
+    for ss, values in blocks:
+        text = time_samples(type_name, name, times[ss], values, indent, precision)
+        head, _, rest = text.partition("\n")
+        if not head_done:
+            yield head + "\n"
+            head_done = True
+        yield rest[:len(rest) - len(tail)]  # the samples, each ending ",\n"
+    yield tail
+
+
+def _prim_chunks(bake: SkinBake, path: str, boundable: bool, indent: str):
+    """The baked attributes of one point-based prim: points and extent (one pass), then normals (another)."""
+    extents = []
+
+    def points():
+        for ss, pts in bake.blocks(path):
+            extents.append(np.stack([pts.min(axis=1), pts.max(axis=1)], axis=1))
+            yield ss, pts
+
+    yield from _in_blocks("point3f[]", "points", bake.times, points(), indent, "float")
+    prim = bake.prims[path]
+    if prim.normals is not None:
+        yield from _in_blocks("normal3f[]", "normals", bake.times, bake.blocks(path, "normals"), indent, "float")
+    if boundable:
+        extent = np.concatenate(extents).astype(np.float32)
+        yield time_samples("float3[]", "extent", bake.times, extent, indent, "float")
+
+
 def _bodies(bake: SkinBake, stage) -> dict:
-    """Prim path -> (typeName for the over or "", attribute text with "\\0" for the indentation)."""
+    """Prim path -> (typeName for the over or "", function of the indentation -> text chunks)."""
     out = {}
+
+    def chain(*parts):
+        return lambda indent: (chunk for part in parts for chunk in part(indent))
+
     for path in bake.roots:  # its extentsHint described the unbaked points: blocked
         hint = stage.GetPrimAtPath(path).GetAttribute("extentsHint") if stage is not None else None
-        out[path] = ("Xform", "\0float3[] extentsHint = None\n" if hint and hint.HasAuthoredValue() else "")
-    for path, pts in bake.points.items():
-        text = time_samples("point3f[]", "points", bake.times, pts, "\0", "float")
-        if path in bake.normals:
-            text += time_samples("normal3f[]", "normals", bake.times, bake.normals[path], "\0", "float")
-        if stage is None or UsdGeom.Boundable(stage.GetPrimAtPath(path)):
-            extent = np.stack([pts.min(axis=1), pts.max(axis=1)], axis=1).astype(np.float32)
-            text += time_samples("float3[]", "extent", bake.times, extent, "\0", "float")
-        kind, before = out.get(path, ("", ""))
-        out[path] = (kind, before + text)
+        text = "float3[] extentsHint = None\n" if hint and hint.HasAuthoredValue() else ""
+        out[path] = ("Xform", (lambda t: lambda indent: [indent + t] if t else [])(text))
+    for path in bake.prims:
+        boundable = stage is None or bool(UsdGeom.Boundable(stage.GetPrimAtPath(path)))
+        body = (lambda p, b: lambda indent: _prim_chunks(bake, p, b, indent))(path, boundable)
+        kind, before = out.get(path, ("", lambda indent: []))
+        out[path] = (kind, chain(before, body))
     for path, local in bake.transforms.items():  # the prim's whole local transform: its op order replaced
-        text = time_samples("matrix4d", "xformOp:transform", bake.times, np.swapaxes(local, 1, 2), "\0", "double")
-        text += '\0uniform token[] xformOpOrder = ["xformOp:transform"]\n'
-        kind, before = out.get(path, ("", ""))
-        out[path] = (kind, before + text)
+        def body(indent, local=local):
+            yield time_samples("matrix4d", "xformOp:transform", bake.times, np.swapaxes(local, 1, 2), indent, "double")
+            yield f'{indent}uniform token[] xformOpOrder = ["xformOp:transform"]\n'
+        kind, before = out.get(path, ("", lambda indent: []))
+        out[path] = (kind, chain(before, body))
     return out
 
 
-def _emit(tree: dict, bodies: dict, prefix: str, depth: int, out: list) -> None:
+def _emit(tree: dict, bodies: dict, prefix: str, depth: int):
     indent = "    " * depth
     for name, children in tree.items():
         path = f"{prefix}/{name}"
-        kind, body = bodies.get(path, ("", ""))
-        out.append(f'{indent}over {kind + " " if kind else ""}"{name}"\n{indent}{{\n')
-        out.append(body.replace("\0", "    " * (depth + 1)))
-        _emit(children, bodies, path, depth + 1, out)
-        out.append(f"{indent}}}\n")
+        kind, body = bodies.get(path, ("", lambda indent: []))
+        yield f'{indent}over {kind + " " if kind else ""}"{name}"\n{indent}{{\n'
+        yield from body("    " * (depth + 1))
+        yield from _emit(children, bodies, path, depth + 1)
+        yield f"{indent}}}\n"
 
 
-def overlay_text(bake: SkinBake, sublayer: str | None, stage=None) -> str:
-    """The overlay as ``.usda`` text (``sublayer``: the asset path of the input, or None)."""
+def overlay_chunks(bake: SkinBake, sublayer: str | None, stage=None):
+    """The overlay as ``.usda`` text, chunk by chunk (points computed block by block as they are written)."""
+    if bake.space != "prim":
+        raise KeybakeError(f"expected points in each prim's own space for a USD overlay, got {bake.space!r} space",
+                           param="space")
     bodies = _bodies(bake, stage)
     tree: dict = {}
     for path in bodies:
         node = tree
         for name in Sdf.Path(path).pathString.strip("/").split("/"):
             node = node.setdefault(name, {})
-    out = [_header(bake, sublayer)]
-    _emit(tree, bodies, "", 0, out)
-    return "".join(out)
+    yield _header(bake, sublayer)
+    yield from _emit(tree, bodies, "", 0)
+
+
+def overlay_text(bake: SkinBake, sublayer: str | None, stage=None) -> str:
+    """The overlay as ``.usda`` text (``sublayer``: the asset path of the input, or None)."""
+    return "".join(overlay_chunks(bake, sublayer, stage))
 
 
 def _sublayer(source: str, target: str) -> str:
@@ -107,15 +155,24 @@ def write_skin_overlay(bake: SkinBake, tmp_path, *, final_path=None) -> None:
                            file=final)
     ext = check_skin_output(final)
     stage = open_stage(source, source) if source else None
-    text = overlay_text(bake, _sublayer(source, final) if source else None, stage)
-    if ext == ".usda":
-        with open(tmp_path, "w", encoding="utf-8") as f:
-            f.write(text)
-        return
-    layer = Sdf.Layer.CreateAnonymous(".usda")
+    chunks = overlay_chunks(bake, _sublayer(source, final) if source else None, stage)
+    text_path = str(tmp_path) if ext == ".usda" else str(tmp_path) + ".usda"
+    try:
+        with open(text_path, "w", encoding="utf-8") as f:
+            f.writelines(chunks)
+        if ext != ".usda":
+            _export_crate(text_path, str(tmp_path), final)
+    finally:
+        if text_path != str(tmp_path) and os.path.exists(text_path):
+            os.remove(text_path)
+
+
+def _export_crate(text_path: str, tmp_path: str, final: str) -> None:
+    """The ``.usda`` text at ``text_path`` exported as crate (the Sdf layer holds every sample while it does)."""
     with captured_diagnostics():
         try:
-            if not layer.ImportFromString(text) or not layer.Export(str(tmp_path), args={"format": "usdc"}):
+            layer = Sdf.Layer.OpenAsAnonymous(text_path)
+            if layer is None or not layer.Export(tmp_path, args={"format": "usdc"}):
                 raise KeybakeError("could not write the USD layer", file=final)
         except Tf.ErrorException as exc:
             raise KeybakeError(f"could not write the USD layer: {tf_messages(exc)}", file=final) from None
