@@ -23,7 +23,7 @@ from ..formats.usd.diagnostics import captured_diagnostics, open_stage
 from ..formats.usd.read import read_usd
 from ..matrix import matrix_from_trs
 from . import SKINNING_CHOICES
-from .blend import DEFAULT_BLOCK, dqs, lbs
+from .blend import DEFAULT_BLOCK, dqs, inverse_transpose, lbs, unit
 from .result import SPACES, SkinBake, SkinPrim, sample_times
 from .usd import find_rigs, gprim_from_skel, skel_space, skel_to_world
 
@@ -46,19 +46,6 @@ def _locals_from_usdskel(rig, times) -> np.ndarray:
     """(S, J, 4, 4) joint-local transforms exactly as UsdSkel evaluates them (``method="source"``)."""
     rows = [rig.query.ComputeJointLocalTransforms(Usd.TimeCode(float(t))) for t in times]
     return np.swapaxes(np.array(rows, dtype=np.float64).reshape(len(times), -1, 4, 4), -1, -2)
-
-
-def _inverse_transpose(m: np.ndarray) -> np.ndarray:
-    """Direction matrices (..., 4, 4) of the 3×3 parts' inverse transposes (no translation): how normals move."""
-    out = np.zeros(m.shape[:-2] + (4, 4))
-    out[..., :3, :3] = np.swapaxes(np.linalg.inv(m[..., :3, :3]), -1, -2)
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > 0, n, 1.0)
 
 
 def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -103,13 +90,13 @@ class _RigJob:
         or DQS of the N_j), then ``n = G⁻ᵀ n_skel`` for ``G`` = skel to the
         bake's space (not renormalised, as UsdSkel.BakeSkinning leaves it).
         """
-        rest = prim.normals @ _inverse_transpose(prim.geom_bind)[:3, :3].T
+        rest = prim.normals @ inverse_transpose(prim.geom_bind)[:3, :3].T
         pts = prim.normal_points
 
         def compute(ss):
-            skel_n = _unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts],
-                                        _inverse_transpose(self.matrices(ss)), block=self.block))
-            return np.einsum("sij,svj->svi", _inverse_transpose(self.to_space(prim, ss))[:, :3, :3], skel_n)
+            skel_n = unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts],
+                                        inverse_transpose(self.matrices(ss)), block=self.block))
+            return np.einsum("sij,svj->svi", inverse_transpose(self.to_space(prim, ss))[:, :3, :3], skel_n)
 
         return compute
 

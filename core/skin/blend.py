@@ -22,7 +22,7 @@ from ..dualquat import dq_dlb, dq_from_quat_translation, quat_translation_from_d
 from ..errors import KeybakeError
 from ..quaternion import quat_from_matrix, quat_rotate
 
-__all__ = ["lbs", "dqs", "split_rigid", "DEFAULT_BLOCK", "SCALE_TOL"]
+__all__ = ["lbs", "dqs", "split_rigid", "inverse_transpose", "unit", "DEFAULT_BLOCK", "SCALE_TOL"]
 
 #: (sample, vertex) pairs per block: 16 k pairs keep the temporaries of one
 #: block (K influences × 12 or 8 doubles each) to a few MB, cache-sized,
@@ -193,3 +193,17 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
         moved = quat_rotate(rot, q) + trans
         out[ss, vs] = np.where(live[vs, None], moved, p[vs])  # …then put back where they were
     return out
+
+
+def inverse_transpose(m: np.ndarray) -> np.ndarray:
+    """Direction matrices (..., 4, 4) of the 3×3 parts' inverse transposes (no translation): how normals move."""
+    out = np.zeros(m.shape[:-2] + (4, 4))
+    out[..., :3, :3] = np.swapaxes(np.linalg.inv(m[..., :3, :3]), -1, -2)
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` (..., 3) scaled to length 1 (zero rows stay zero)."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
