@@ -58,3 +58,20 @@ def test_missing_folder_is_refused_before_baking(tmp_path, capsys):
     code, err = run_main(capsys, "skin", fixture("lbs.usda"), "-o", tmp_path / "no" / "f_#.ply")
     assert code == 2 and "output folder does not exist" in err
     assert os.listdir(tmp_path) == []
+
+
+def test_a_skel_space_sequence_holds_bakeskinnings_points_in_the_skeletons_space(tmp_path, capsys):
+    from test_skin_usd import _skel_from_world
+
+    src = fixture("tube.usda")
+    times = authored_times(src)
+    code, err = run_main(capsys, "skin", src, "-o", tmp_path / "t_#.ply", "--method", "source", "--space", "skel",
+                         "--times", ",".join(map(repr, times.tolist())), "-q")
+    assert code == 0, err
+    oracle = usd_baked(src, tmp_path)
+    expected = np.concatenate([_skel_from_world(oracle, "/World/Char/Skel", times, world_points(oracle, p, times))
+                               for p in ("/World/Char/Tube", "/World/Char/Box")], axis=1)
+    size = np.ptp(expected.reshape(-1, 3), axis=0).max()
+    for i in range(len(times)):
+        mesh = trimesh.load(str(tmp_path / f"t_{i}.ply"), process=False, force="mesh")
+        assert np.abs(mesh.vertices - expected[i]).max() < 1e-5 * size

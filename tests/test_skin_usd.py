@@ -264,3 +264,46 @@ def test_progress_reports_every_pair_once_and_ends_complete():
     total = len(bake.times) * (sum(p.shape[1] for p in bake.points.values()) + 4 * len(bake.transforms))
     assert calls[-1] == (total, total)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def _skel_from_world(stage, skeleton, times, world):
+    """(S, V, 3) world points moved into the Skeleton prim's space: skelLocalToWorld⁻¹ at each time."""
+    out = []
+    for t, pts in zip(times, world):
+        m = np.linalg.inv(np.array(UsdGeom.XformCache(Usd.TimeCode(t)).GetLocalToWorldTransform(
+            stage.GetPrimAtPath(skeleton))))
+        out.append(pts @ m[:3, :3] + m[3, :3])  # GfMatrix4d is row-vector
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name, skeleton", [("tube.usda", "/World/Char/Skel"), ("lbs.usda", "/Root/Skel")])
+@pytest.mark.parametrize("space", ["skel", "world"])
+def test_skel_and_world_space_are_bakeskinnings_points_moved_by_the_skeletons_transform(tmp_path, name, skeleton,
+                                                                                      space):
+    src = fixture(name)
+    times = authored_times(src)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bake = bake_skinning(src, method="source", times=times, space=space)
+    assert bake.space == space
+    oracle = usd_baked(src, tmp_path)
+    for path in bake.points:
+        expected = world_points(oracle, path, times)
+        if space == "skel":
+            expected = _skel_from_world(oracle, skeleton, times, expected)
+        err = np.abs(bake.points[path] - expected).max() / np.ptp(expected.reshape(-1, 3), axis=0).max()
+        assert err < REL_TOL, f"{path}: {err:.3g} of the mesh size"
+
+
+def test_skel_space_differs_from_world_where_the_skeleton_moves():
+    src = fixture("tube.usda")
+    skel = bake_skinning(src, method="slerp", fps=6, space="skel").points["/World/Char/Tube"]
+    world = bake_skinning(src, method="slerp", fps=6, space="world").points["/World/Char/Tube"]
+    assert np.abs(skel - world).max() > 0.5  # /World moves and turns, Char scales by 2, Skel is offset
+
+
+def test_an_overlay_needs_prim_space(tmp_path):
+    bake = bake_skinning(fixture("tube.usda"), method="slerp", fps=6, space="skel")
+    with pytest.raises(KeybakeError, match="expected points in each prim's own space for a USD overlay"):
+        write_skin_overlay(bake, str(tmp_path / "x.usda"))
+    assert not os.path.exists(tmp_path / "x.usda")

@@ -119,11 +119,15 @@ def _emit(tree: dict, bodies: dict, prefix: str, depth: int):
         yield f"{indent}}}\n"
 
 
-def overlay_chunks(bake: SkinBake, sublayer: str | None, stage=None):
-    """The overlay as ``.usda`` text, chunk by chunk (points computed block by block as they are written)."""
+def _check_space(bake: SkinBake) -> None:
     if bake.space != "prim":
         raise KeybakeError(f"expected points in each prim's own space for a USD overlay, got {bake.space!r} space",
                            param="space")
+
+
+def overlay_chunks(bake: SkinBake, sublayer: str | None, stage=None):
+    """The overlay as ``.usda`` text, chunk by chunk (points computed block by block as they are written)."""
+    _check_space(bake)
     bodies = _bodies(bake, stage)
     tree: dict = {}
     for path in bodies:
@@ -149,6 +153,7 @@ def _sublayer(source: str, target: str) -> str:
 def write_skin_overlay(bake: SkinBake, tmp_path, *, final_path=None) -> None:
     """Write the overlay to ``tmp_path`` (``.usda``, ``.usdc`` or ``.usd``); sublayer paths are relative to ``final_path``."""
     final = str(final_path or tmp_path)
+    _check_space(bake)
     source = bake.animation.source_path
     if source and os.path.realpath(final) == os.path.realpath(source):
         raise KeybakeError("the output is the input: an overlay would sublayer itself; expected another output path",
