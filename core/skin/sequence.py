@@ -111,6 +111,7 @@ def save_sequence(bake, pattern) -> list:
     meshes = _meshes(bake, str(pattern), stage)
     offsets = np.cumsum([0] + [bake.prims[p].vertices for p, _ in meshes])
     faces = np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
+    mesh = None
     for ss in bake.sample_slices(int(offsets[-1])):
         block = []
         for path, _ in meshes:
@@ -118,7 +119,12 @@ def save_sequence(bake, pattern) -> list:
             block.append(_world(stage, path, pts, bake.times[ss]) if bake.space == "prim" else pts)
         vertices = np.concatenate(block, axis=1)
         for i, target in zip(range(ss.start, ss.stop), paths[ss]):
-            mesh = trimesh.Trimesh(vertices=vertices[i - ss.start], faces=faces, process=False)
+            # one Trimesh for the whole sequence: a new one per frame lives in reference cycles
+            # (freed only by the garbage collector), each holding its frame's points
+            if mesh is None:
+                mesh = trimesh.Trimesh(vertices=vertices[i - ss.start], faces=faces, process=False)
+            else:
+                mesh.vertices = vertices[i - ss.start]
             with atomic_output(target) as tmp:
                 mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
     return paths
