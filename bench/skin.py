@@ -18,8 +18,12 @@ Cases (``full``: 20,000 vertices × 4 influences × 40 joints × 100 samples):
   DQS.
 
 Each case checks agreement (largest difference, relative to the mesh size)
-and reports medians of interleaved repeats; "ratio" is baseline time divided
-by keybake time (> 1: keybake is faster).
+and reports medians of interleaved repeats (keybake, baseline, keybake, …)
+of **CPU time** (``time.process_time``: every thread of the process, so
+OpenUSD's multithreaded C++ is charged for all its threads — on a shared
+machine CPU time is what is stable) and, beside it, wall time; "ratio" is
+baseline CPU time divided by keybake CPU time (> 1: keybake is cheaper).
+The load average is printed with the table.
 """
 from __future__ import annotations
 
@@ -150,9 +154,10 @@ def make_stage(path, points, idx, w, m, method):
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(CPU seconds, wall seconds, result) of ``fn()``."""
+    c0, w0 = time.process_time(), time.perf_counter()
     result = fn()
-    return time.perf_counter() - t0, result
+    return time.process_time() - c0, time.perf_counter() - w0, result
 
 
 def bench_blend(cfg, rows):
@@ -165,8 +170,8 @@ def bench_blend(cfg, rows):
             t_k, t_b, agree = [], [], 0.0
             ours(points[:10], idx[:10], w[:10], m[:1]), base(points[:10], idx[:10], w[:10], m[:1])  # warm-up
             for _ in range(cfg["repeat"]):
-                tk, a = timed(lambda: ours(points, idx, w, m))
-                tb, b = timed(lambda: base(points, idx, w, m))
+                *tk, a = timed(lambda: ours(points, idx, w, m))
+                *tb, b = timed(lambda: base(points, idx, w, m))
                 t_k.append(tk)
                 t_b.append(tb)
                 agree = max(agree, float(np.abs(a - b).max() / size))
@@ -205,8 +210,8 @@ def bench_bake(cfg, rows):
                     stage.GetRootLayer().Export(os.path.join(tmp, f"usd_{method}.usda"))
                     return stage
 
-                tk, bake = timed(ours)
-                tb, stage = timed(usd)
+                *tk, bake = timed(ours)
+                *tb, stage = timed(usd)
                 if r:
                     t_k.append(tk)
                     t_b.append(tb)
@@ -219,9 +224,11 @@ def bench_bake(cfg, rows):
 
 
 def _row(case, work, t_k, t_b, agree):
-    tk, tb = statistics.median(t_k), statistics.median(t_b)
+    """Medians of (CPU, wall) pairs; rates and the ratio from CPU time."""
+    tk, tb = statistics.median(c for c, _ in t_k), statistics.median(c for c, _ in t_b)
     return dict(case=case, keybake_s=tk, baseline_s=tb, keybake_vps=work / tk, baseline_vps=work / tb,
-                ratio=tb / tk, agree=agree)
+                ratio=tb / tk, agree=agree, keybake_wall_s=statistics.median(w for _, w in t_k),
+                baseline_wall_s=statistics.median(w for _, w in t_b))
 
 
 def main(argv=None):
@@ -237,12 +244,14 @@ def main(argv=None):
     bench_blend(cfg, rows)
     bench_bake(cfg, rows)
     print(f"{cfg['vertices']} vertices x {cfg['influences']} influences x {cfg['joints']} joints x "
-          f"{cfg['samples']} samples, median of {cfg['repeat']}")
-    print("| case | keybake s | baseline s | keybake vert·samples/s | baseline vert·samples/s | ratio | agree |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+          f"{cfg['samples']} samples, median of {cfg['repeat']}, load average {os.getloadavg()[0]:.2f}")
+    print("| case | keybake CPU s | baseline CPU s | keybake vert·samples/CPU s | baseline vert·samples/CPU s "
+          "| ratio | keybake wall s | baseline wall s | agree |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in rows:
         print(f"| {r['case']} | {r['keybake_s']:.3f} | {r['baseline_s']:.3f} | {r['keybake_vps']:.3g} | "
-              f"{r['baseline_vps']:.3g} | {r['ratio']:.2f} | {r['agree']:.1e} |")
+              f"{r['baseline_vps']:.3g} | {r['ratio']:.2f} | {r['keybake_wall_s']:.3f} | {r['baseline_wall_s']:.3f} "
+              f"| {r['agree']:.1e} |")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(dict(size=args.size, config=cfg, rows=rows), f, indent=2)
