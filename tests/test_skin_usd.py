@@ -307,3 +307,21 @@ def test_an_overlay_needs_prim_space(tmp_path):
     with pytest.raises(KeybakeError, match="expected points in each prim's own space for a USD overlay"):
         write_skin_overlay(bake, str(tmp_path / "x.usda"))
     assert not os.path.exists(tmp_path / "x.usda")
+
+
+@pytest.mark.parametrize("method", ["source", "slerp"])
+@pytest.mark.parametrize("skinning", ["source", "dqs"])
+def test_blend_shapes_are_applied_before_skinning_as_bakeskinning_does(tmp_path, method, skinning):
+    """Dense and sparse shapes, an inbetween, weights outside [0, 1], the prim's own shape order (fixture)."""
+    src = fixture("blendshapes.usda")
+    times = np.arange(21.0)  # BakeSkinning bakes every frame; the weights are keyed at 0, 5, 15, 20
+    ours, bake = overlay(src, tmp_path, method=method, skinning=skinning, times=times)
+    token = {"source": None, "dqs": "dualQuaternion"}[skinning]
+    assert_close_to_oracle(ours, usd_baked(src, tmp_path, token), ["/Root/Face", "/Root/Plain"], times)
+    face, plain = bake.points["/Root/Face"], bake.points["/Root/Plain"]
+    assert np.abs(face - plain).max() > 0.2  # the same skinning without shapes: they matter
+
+
+def test_blend_shape_weight_keys_are_keys_of_the_bake():
+    bake = bake_skinning(fixture("blendshapes.usda"), method="slerp", fps=12, keep_keys=True)
+    assert {5.0, 15.0} <= set(bake.times.tolist())  # weight keys; the joints are keyed at 0, 10, 20 only

@@ -22,6 +22,7 @@ from ..errors import KeybakeError, warn
 from ..formats.usd.diagnostics import captured_diagnostics, open_stage
 from ..formats.usd.read import read_usd
 from ..matrix import matrix_from_trs
+from ..model import Track
 from . import SKINNING_CHOICES
 from .blend import DEFAULT_BLOCK, dqs, inverse_transpose, lbs, unit
 from .result import SPACES, SkinBake, SkinPrim, sample_times
@@ -77,7 +78,9 @@ class _RigJob:
         return np.broadcast_to(np.eye(4), (len(times), 4, 4))
 
     def skel_points(self, prim, kind: str, ss: slice) -> np.ndarray:
-        rest = prim.points @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
+        """Skinned points (len, V, 3) in skeleton space: blend shapes, then geomBind, then the blend."""
+        rest = prim.points if prim.blend_shapes is None else prim.blend_shapes.apply(prim.points, self.times[ss])
+        rest = rest @ prim.geom_bind[:3, :3].T + prim.geom_bind[:3, 3]
         return _BLEND[kind](rest, prim.joint_indices, prim.weights, self.matrices(ss), block=self.block)
 
     def points(self, prim, kind: str):
@@ -159,7 +162,8 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
     if not rigs:
         raise KeybakeError("expected a SkelRoot binding a Skeleton to point-based prims, got none", file=file)
     anims = {r.anim for r in rigs}
-    joint_anim = animation.replace(tracks=[t for t in animation.tracks if t.joint is not None and t.name in anims])
+    joint_anim = animation.replace(tracks=[t for t in animation.tracks if t.joint is not None and t.name in anims]
+                                   + _blend_shape_keys(rigs))
     try:
         times, joints = sample_times(joint_anim if joint_anim.tracks else animation, method, sampling)
     except KeybakeError as err:
@@ -182,6 +186,21 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
                                   skinning=kind))
     bake.roots = sorted({str(_skel_root(stage, p)) for p in (*bake.prims, *bake.transforms)} - {"None"})
     return bake
+
+
+def _blend_shape_keys(rigs) -> list:
+    """A stand-in track keyed at the blend-shape weights' time samples (they set the sample range too)."""
+    keys = set()
+    for rig in rigs:
+        for prim in rig.prims:
+            shapes = prim.blend_shapes
+            if shapes is not None and shapes.anim is not None:
+                keys.update(shapes.anim.GetBlendShapeWeightTimeSamples())
+    if not keys:
+        return []
+    times = np.array(sorted(keys))
+    return [Track(name="(blend shape weights)", times=times, translation=np.zeros(3), rotation=[1.0, 0, 0, 0],
+                  scale=np.ones(3), source="UsdSkel blendShapeWeights time samples")]
 
 
 def _skel_root(stage, path: str):

@@ -38,9 +38,10 @@ def _check(points, joint_indices, weights, matrices):
     idx = np.asarray(joint_indices)
     w = np.asarray(weights, dtype=np.float64)
     m = np.asarray(matrices, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise KeybakeError(f"points: expected shape (V, 3), got {points.shape}", param="points")
-    v = points.shape[0]
+    if points.ndim not in (2, 3) or points.shape[-1] != 3 or (points.ndim == 3 and points.shape[0] != m.shape[0]):
+        raise KeybakeError(f"points: expected shape (V, 3) or (S, V, 3) with S = {m.shape[0] if m.ndim else '?'}"
+                           f" samples, got {points.shape}", param="points")
+    v = points.shape[-2]
     if idx.ndim == 1:
         idx = idx[:, None]
     if w.ndim == 1:
@@ -60,6 +61,16 @@ def _check(points, joint_indices, weights, matrices):
     return points, idx.astype(np.intp), w, m
 
 
+def _rows(p: np.ndarray, ss: slice, vs: slice) -> np.ndarray:
+    """The block's points: (Vb, 3) of shared rest points, or (Sb, Vb, 3) of per-sample ones."""
+    return p[vs] if p.ndim == 2 else p[ss, vs]
+
+
+def _apply(matrices: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(Sb, Vb, 3, k) matrices applied to (Vb, k) or (Sb, Vb, k) vectors."""
+    return np.einsum("svij,vj->svi" if p.ndim == 2 else "svij,svj->svi", matrices, p)
+
+
 def _blocks(s: int, v: int, block: int):
     """(sample slice, vertex slice) pairs covering S × V with about ``block`` pairs each."""
     if block < 1:
@@ -76,9 +87,10 @@ def lbs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
 
     Parameters
     ----------
-    points : array_like, shape (V, 3)
+    points : array_like, shape (V, 3) or (S, V, 3)
         Rest points (already in the space the matrices expect, e.g. after a
-        geomBindTransform).
+        geomBindTransform), shared by every sample or one set per sample
+        (e.g. after blend shapes).
     joint_indices : array_like of int, shape (V, K)
     weights : array_like, shape (V, K)
         Used as given (not normalised): ``Σ w = 1`` is the caller's choice.
@@ -92,13 +104,13 @@ def lbs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
     ndarray, shape (S, V, 3)
     """
     p, idx, w, m = _check(points, joint_indices, weights, skinning_matrices)
-    s, v = m.shape[0], p.shape[0]
+    s, v = m.shape[0], p.shape[-2]
     out = np.empty((s, v, 3))
     top = np.ascontiguousarray(m[:, :, :3, :])  # (S, J, 3, 4): the affine rows
-    hom = np.concatenate([p, np.ones((v, 1))], axis=1)
+    hom = np.concatenate([p, np.ones(p.shape[:-1] + (1,))], axis=-1)
     for ss, vs in _blocks(s, v, block):
         blend = np.einsum("vk,svkij->svij", w[vs], top[ss][:, idx[vs]])  # Σ_k w_k M_{j_k}
-        out[ss, vs] = np.einsum("svij,vj->svi", blend, hom[vs])
+        out[ss, vs] = _apply(blend, _rows(hom, ss, vs))
     return out
 
 
@@ -165,7 +177,7 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
     ndarray, shape (S, V, 3)
     """
     p, idx, w, m = _check(points, joint_indices, weights, skinning_matrices)
-    s, v = m.shape[0], p.shape[0]
+    s, v = m.shape[0], p.shape[-2]
     dq, stretch = split_rigid(m)  # (S, J, 8), (S, J, 3, 3): once per joint and sample
     stretched = bool(np.abs(stretch - np.eye(3)).max(initial=0.0) > SCALE_TOL)
     # pivot first: dq_dlb aligns every influence with influence 0
@@ -184,14 +196,14 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
         if stretched:
             nw = w_used[vs] / w_used[vs].sum(axis=1, keepdims=True)
             a = np.einsum("vk,skvij->svij", nw, np.moveaxis(stretch[ss][:, idx[vs]], 2, 1))
-            q = np.einsum("svij,vj->svi", a, p[vs])
+            q = _apply(a, _rows(p, ss, vs))
         else:
-            q = np.broadcast_to(p[vs], (ss.stop - ss.start,) + p[vs].shape)
+            q = np.broadcast_to(_rows(p, ss, vs), (ss.stop - ss.start, vs.stop - vs.start, 3))
         blend = dq_dlb(sigma, w_used[vs].T[:, None, :])
         # σ (1 + ε q) σ̄* for a unit σ is R q + t: the same motion, a third of the products
         rot, trans = quat_translation_from_dq(blend)
         moved = quat_rotate(rot, q) + trans
-        out[ss, vs] = np.where(live[vs, None], moved, p[vs])  # …then put back where they were
+        out[ss, vs] = np.where(live[vs, None], moved, _rows(p, ss, vs))  # …then put back where they were
     return out
 
 

@@ -12,7 +12,7 @@ Skinning (UsdSkel's definition, column-vector)::
 
     skel_j   = skel_parent(j) · local_j                (joint j in skeleton space)
     M_j      = skel_j · bind_j⁻¹                        (skinning matrix)
-    p_skel   = blend_k(w_k, M_{j_k}) applied to (geomBind · p)
+    p_skel   = blend_k(w_k, M_{j_k}) applied to (geomBind · (p + blend-shape offsets))
     p_gprim  = gprimLocalToWorld⁻¹ · skelLocalToWorld · p_skel
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
 from ..errors import KeybakeError, warn
+from .shapes import read_blend_shapes
 
 __all__ = ["SkinnedPrim", "Rig", "find_rigs", "skel_space", "gprim_from_skel", "skel_to_world", "SKINNING_TOKENS"]
 
@@ -50,7 +51,9 @@ class SkinnedPrim:
     point-based (a Sphere, a Cube…, necessarily bound with constant
     influences): ``points`` is then its frame — the origin and the tips of
     its unit axes — whose skinned images give its new transform, as UsdSkel
-    skins such prims.
+    skins such prims.  ``blend_shapes``: its
+    :class:`~keybake.skin.shapes.BlendShapes` (added to the rest points
+    before skinning), or None.
     """
 
     path: str
@@ -63,6 +66,7 @@ class SkinnedPrim:
     normal_points: np.ndarray | None = None
     normals_skipped: str | None = None
     rigid: bool = False
+    blend_shapes: object | None = None
 
 
 @dataclass
@@ -87,15 +91,13 @@ class Rig:
     query: object = field(default=None, repr=False)
 
 
-def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
+def _skinned_prim(query, skel_joints: list, anim_query, file: str) -> SkinnedPrim | None:
     prim = query.GetPrim()
     path = str(prim.GetPath())
     rigid = not prim.IsA(UsdGeom.PointBased)
     if rigid and not prim.IsA(UsdGeom.Xformable):
         warn(f"a skinned {prim.GetTypeName()} is neither point-based nor xformable; not baked", file=file, track=path)
         return None
-    if query.HasBlendShapes():
-        warn("blend shapes are not applied (only joint skinning)", file=file, track=path)
     if rigid:
         rest = np.vstack([np.zeros(3), np.eye(3)])  # the frame: origin, then the unit axes' tips
     else:
@@ -130,9 +132,15 @@ def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
     if method not in SKINNING_TOKENS:
         raise KeybakeError(f"primvars:skel:skinningMethod: expected classicLinear or dualQuaternion, got {method!r}",
                            file=file, track=path)
+    shapes = None
+    if query.HasBlendShapes():
+        if rigid:
+            warn("blend shapes on a prim that is not point-based are not applied", file=file, track=path)
+        else:
+            shapes = read_blend_shapes(query, anim_query, prim, len(points), file)
     return SkinnedPrim(path=path, points=points, joint_indices=idx, weights=weights,
                        geom_bind=_column(query.GetGeomBindTransform(Usd.TimeCode.EarliestTime()))[0],
-                       skinning=SKINNING_TOKENS[method], rigid=rigid,
+                       skinning=SKINNING_TOKENS[method], rigid=rigid, blend_shapes=shapes,
                        **({} if rigid else _normals(prim, len(points))))
 
 
@@ -178,7 +186,7 @@ def _rig(cache, binding, file: str) -> Rig:
               bind=bind, rest=rest if rest is not None else np.tile(np.eye(4), (len(joints), 1, 1)),
               anim=anim, anim_joint=anim_joint, query=query)
     for target in binding.GetSkinningTargets():
-        prim = _skinned_prim(target, joints, file)
+        prim = _skinned_prim(target, joints, anim_query, file)
         if prim is not None:
             rig.prims.append(prim)
     return rig
