@@ -28,6 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 GLTF = os.path.join(HERE, "..", "fixtures", "gltf")
 RIG = os.path.join(GLTF, "rig.glb")
 SIMPLE = os.path.join(GLTF, "khronos", "SimpleSkin.gltf")
+RIGGED = os.path.join(GLTF, "khronos", "RiggedSimple.gltf")  # COLLADA2GLTF output, CC BY 4.0 (Cesium)
 COLUMN = os.path.join(GLTF, "skinned.gltf")
 TCPS = 24.0
 
@@ -137,7 +138,7 @@ def _between_and_at_keys(spec):
 # -- the tests -------------------------------------------------------------------
 
 @pytest.mark.parametrize("path, prims", [(RIG, ["/World/Body/primitive0", "/World/Body/primitive1"]),
-                                         (SIMPLE, ["/node0"]), (COLUMN, ["/Figure"])])
+                                         (SIMPLE, ["/node0"]), (RIGGED, ["/node0/node1"]), (COLUMN, ["/Figure"])])
 def test_source_lbs_equals_the_specifications_formula(path, prims):
     spec = Spec(path)
     seconds = _between_and_at_keys(spec)
@@ -185,12 +186,14 @@ def test_slerp_and_screw_of_a_linear_rotation_are_the_specs_slerp_between_keys(m
     assert np.abs(rig.points["/World/Body/primitive0"][0] - Spec(RIG).points(0, 0.6)).max() > 1e-3
 
 
-def test_normals_follow_the_joints_inverse_transposes():
-    spec = Spec(RIG)
-    seconds = np.array([0.3, 0.8, 1.4])
-    bake = _bake(RIG, method="source", times=list(seconds * TCPS))
+@pytest.mark.parametrize("path, prim", [(RIG, "/World/Body/primitive0"), (RIGGED, "/node0/node1")])
+def test_normals_follow_the_joints_inverse_transposes(path, prim):
+    spec = Spec(path)
+    keys = spec.key_seconds()
+    seconds = np.linspace(keys[0], keys[-1], 5)
+    bake = _bake(path, method="source", times=list(seconds * TCPS))
     expected = np.array([spec.normals(0, s) for s in seconds])
-    np.testing.assert_allclose(bake.normals["/World/Body/primitive0"], expected, atol=1e-8)
+    np.testing.assert_allclose(bake.normals[prim], expected, atol=1e-8)
     assert "/World/Body/primitive1" not in bake.normals  # the fin has no NORMAL
 
 
