@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dualquat import dq_dlb, dq_from_quat_translation, quat_translation_from_dq
+from ..dualquat import dq_from_quat_translation, dq_normalize, quat_translation_from_dq
 from ..errors import KeybakeError
 from ..quaternion import quat_from_matrix, quat_rotate
 
@@ -146,6 +146,19 @@ def split_rigid(skinning_matrices):
     return dq, stretch
 
 
+def _dlb(sigma: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """:func:`keybake.dq_dlb` over the influence axis of (Sb, Vb, K, 8), by einsum.
+
+    Each influence is flipped onto influence 0's hemisphere, then
+    ``Σ_k w_k s_k σ_k`` is normalised.  The same arithmetic as ``dq_dlb``;
+    contracting with einsum instead of summing a moved axis takes a third of
+    the time on (sample × vertex) blocks (bench/skin.py).
+    """
+    flip = np.einsum("svkc,svc->svk", sigma[..., :4], sigma[:, :, 0, :4]) < 0
+    signed = np.where(flip, -w, w)  # (Sb, Vb, K): w broadcast over the samples
+    return dq_normalize(np.einsum("svk,svkc->svc", signed, sigma))
+
+
 def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAULT_BLOCK) -> np.ndarray:
     """Dual-quaternion skinning (Kavan et al. 2008) with the two-phase treatment of scale.
 
@@ -190,20 +203,21 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
     total = w.sum(axis=1)
     live = total != 0
     w_used = np.where(live[:, None], w, np.eye(1, w.shape[1]))  # dead vertices: identity of their pivot…
+    every_live = bool(live.all())
     out = np.empty((s, v, 3))
     for ss, vs in _blocks(s, v, block):
-        sigma = np.moveaxis(dq[ss][:, idx[vs]], 2, 0)  # (K, Sb, Vb, 8)
+        sigma = dq[ss][:, idx[vs]]  # (Sb, Vb, K, 8)
         if stretched:
             nw = w_used[vs] / w_used[vs].sum(axis=1, keepdims=True)
             a = np.einsum("vk,skvij->svij", nw, np.moveaxis(stretch[ss][:, idx[vs]], 2, 1))
             q = _apply(a, _rows(p, ss, vs))
         else:
             q = np.broadcast_to(_rows(p, ss, vs), (ss.stop - ss.start, vs.stop - vs.start, 3))
-        blend = dq_dlb(sigma, w_used[vs].T[:, None, :])
+        blend = _dlb(sigma, w_used[vs])
         # σ (1 + ε q) σ̄* for a unit σ is R q + t: the same motion, a third of the products
         rot, trans = quat_translation_from_dq(blend)
         moved = quat_rotate(rot, q) + trans
-        out[ss, vs] = np.where(live[vs, None], moved, _rows(p, ss, vs))  # …then put back where they were
+        out[ss, vs] = moved if every_live else np.where(live[vs, None], moved, _rows(p, ss, vs))  # …then put back
     return out
 
 
