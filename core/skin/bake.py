@@ -25,7 +25,7 @@ from ..matrix import matrix_from_trs
 from ..model import Track
 from . import SKINNING_CHOICES
 from .blend import DEFAULT_BLOCK, dqs, inverse_transpose, lbs, unit
-from .result import SPACES, SkinBake, SkinPrim, sample_times
+from .result import SPACES, SkinBake, SkinPrim, Windowed, sample_times
 from .usd import find_rigs, gprim_from_skel, skel_space, skel_to_world
 
 __all__ = ["bake_skinning", "SkinBake", "SKINNING_CHOICES"]
@@ -60,8 +60,9 @@ class _RigJob:
     def __init__(self, stage, rig, times, method: str, joints: dict, space: str, block: int):
         self.stage, self.rig, self.times, self.method = stage, rig, times, method
         self.joints, self.space, self.block = joints, space, block
+        self.matrices = Windowed(self._matrices, len(times))
 
-    def matrices(self, ss: slice) -> np.ndarray:
+    def _matrices(self, ss: slice) -> np.ndarray:
         """Skinning matrices (len, J, 4, 4) ``skel_j · bind_j⁻¹`` of samples ``ss``."""
         times = self.times[ss]
         local = (_locals_from_usdskel(self.rig, times) if self.method == "source"

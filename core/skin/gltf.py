@@ -35,7 +35,7 @@ from ..formats.gltf.read import read_gltf
 from ..matrix import matrix_from_trs
 from . import SKINNING_CHOICES
 from .blend import DEFAULT_BLOCK, dqs, inverse_transpose, lbs, unit
-from .result import SkinBake, SkinPrim, sample_times
+from .result import SkinBake, SkinPrim, Windowed, sample_times
 
 __all__ = ["GltfSkinnedMesh", "read_skinned_meshes", "bake_gltf_skinning", "skel_node", "GLTF_SPACES"]
 
@@ -194,6 +194,7 @@ class _SkinJob:
         self.tracks = {n: baked.get((paths[n], None)) for n in range(len(paths))}
         self.origins = origins
         self.paths = paths
+        self.matrices = Windowed(self._matrices, len(times))
 
     def _local(self, node: int, times, ss: slice) -> np.ndarray:
         if self.method == "source" and node in self.origins:
@@ -219,7 +220,7 @@ class _SkinJob:
                 above = memo[n] = local if above is None else above @ local
         return memo[start]
 
-    def matrices(self, ss: slice) -> np.ndarray:
+    def _matrices(self, ss: slice) -> np.ndarray:
         """Joint matrices (len, J, 4, 4) in the bake's space: ``space⁻¹ · globalTransform(joint_j) · IBM_j``."""
         memo: dict = {}
         joint = np.stack([self._global(j, ss, memo) for j in self.joints], axis=1) @ self.ibm

@@ -23,7 +23,13 @@ from ..model import Animation
 from ..resample import resample
 from .blend import DEFAULT_BLOCK
 
-__all__ = ["SkinBake", "SkinPrim", "SPACES", "sample_times"]
+__all__ = ["SkinBake", "SkinPrim", "SPACES", "sample_times", "Windowed", "MATRIX_WINDOW"]
+
+#: Samples of joint matrices computed at once: a block of points may be one
+#: sample, and composing J joints is a Python loop over joints (vectorised
+#: over samples), so matrices are made for this many samples at a time and
+#: sliced (memory: MATRIX_WINDOW × J × 128 bytes).
+MATRIX_WINDOW = 256
 
 #: Spaces of the baked points: ``prim`` (each prim's own space, what a USD
 #: overlay needs), ``world``, ``skel`` (the skeleton's space; docs/skinning.md).
@@ -135,6 +141,24 @@ class SkinBake:
         self._done = min(self.total(), self._done + pairs)
         if self.progress is not None:
             self.progress(self._done, self.total())
+
+
+class Windowed:
+    """``compute(slice) -> array`` evaluated for windows of at least ``window`` samples and sliced.
+
+    Blocks are asked for in increasing order (each writer pass walks the
+    samples once), so one window is kept.
+    """
+
+    def __init__(self, compute: Callable, total: int, window: int = MATRIX_WINDOW):
+        self.compute, self.total, self.window = compute, total, window
+        self._span, self._value = slice(0, 0), None
+
+    def __call__(self, ss: slice) -> np.ndarray:
+        if not (self._span.start <= ss.start and ss.stop <= self._span.stop):
+            span = slice(ss.start, min(self.total, max(ss.stop, ss.start + self.window)))
+            self._span, self._value = span, self.compute(span)
+        return self._value[ss.start - self._span.start: ss.stop - self._span.start]
 
 
 def sample_times(animation: Animation, method: str, options: dict) -> tuple[np.ndarray, dict]:
