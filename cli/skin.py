@@ -1,4 +1,4 @@
-"""``keybake skin``: bake the skinned meshes of a USD stage to point caches (:mod:`keybake.skin`)."""
+"""``keybake skin``: bake the skinned meshes of a USD stage or glTF file to point caches (:mod:`keybake.skin`)."""
 from __future__ import annotations
 
 import contextlib
@@ -40,9 +40,10 @@ class JointMethodType(MethodType):
 @click.argument("input_path", metavar="INPUT")
 @click.option("-o", "--output", metavar="FILE", required=True,
               help="Output: a USD overlay (.usda, .usdc, .usd), or a mesh sequence NAME_####.ply|obj|glb|stl "
-                   "(one file per sample, world space).")
+                   "(one file per sample, world space unless --space skel).")
 @click.option("--skinning", type=click.Choice(SKINNING_CHOICES), default="source", show_default=True,
-              help="Blend: dual-quaternion, linear, or each prim's own primvars:skel:skinningMethod.")
+              help="Blend: dual-quaternion, linear, or the source's: each prim's own "
+                   "primvars:skel:skinningMethod (USD), linear (glTF).")
 @click.option("--block", type=int, default=DEFAULT_BLOCK, show_default=True,
               help="(sample, vertex) pairs skinned and written at once; bounds memory.")
 @click.option("--space", type=click.Choice(("world", "skel")), default=None,
@@ -119,4 +120,4 @@ def _bar(s):
 for _param in command.params:  # the shared --method, widened to "source" for the joints
     if _param.name == "method":
         _param.type = JointMethodType()
-        _param.lead = "How the joints move between their keys (source: as UsdSkel plays them)"
+        _param.lead = "How the joints move between their keys (source: as UsdSkel or the glTF samplers play them)"

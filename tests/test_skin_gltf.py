@@ -265,3 +265,16 @@ def test_overlay_space_is_refused_on_the_command_line(tmp_path, capsys):
     code, err = run_main(capsys, "skin", usd, "-o", tmp_path / "x.usda", "--space", "skel")
     assert code == 2 and "--space: expected a mesh-sequence output" in err, err
     assert os.listdir(tmp_path) == []
+
+
+def test_cli_dry_run_reports_a_gltf_bake_and_writes_nothing(tmp_path, capsys):
+    import json
+
+    code, err = run_main(capsys, "skin", RIG, "-o", tmp_path / "f_##.ply", "--fps", "8", "--dry-run", "--report",
+                         tmp_path / "report.json", "-q")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "report.json").read_text())
+    spec = Spec(RIG)
+    assert doc["prims"] == 2 and doc["samples"] == 13
+    assert doc["vertices"] == len(spec.attribute(0, "POSITION")) + len(spec.attribute(1, "POSITION"))
+    assert sorted(os.listdir(tmp_path)) == ["report.json"]
