@@ -35,7 +35,7 @@ def _add_fidelity(anim, report: dict) -> None:
     for entry in report["tracks"]:
         label = entry["name"] + (f"[{entry['joint']}]" if entry["joint"] else "")
         fig = figures.get(label)
-        entry["fidelity"] = None if fig is None else {"method": method, **fig}
+        entry["sourceFidelity"] = None if fig is None else {"method": method, **fig}
         if fig is not None and fig["exceeds"]:
             entry["warnings"].append(f"{method} departs from the source's own interpolation by "
                                      f"{fig['maxRotDeg']:.4g} deg / {max(fig['maxPos'], fig['maxScale']):.4g} units "

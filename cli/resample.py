@@ -111,7 +111,7 @@ def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_fo
         created = bool(out_dir) and not os.path.isdir(out_dir)
         prepare_outputs(s, pairs, out_dir=out_dir, parents=parents, dry_run=dry_run, output_format=output_format,
                         force=force)
-        options = job_options(s, input_format, output_format, select, flatten, fidelity=bool(report) and space == "local",
+        options = job_options(s, input_format, output_format, select, flatten, playback=bool(report) and space == "local",
                               space=space, reduce=tolerance, **sampling)
         try:
             run_batch(s, [(src, dst, options) for src, dst in pairs], n_jobs=jobs, fail_fast=fail_fast,

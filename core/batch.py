@@ -16,9 +16,9 @@ Job options (all optional): the keywords of :func:`keybake.resample`
 ``resample=False`` to copy keys unchanged (``convert``), and
 ``reduce=D`` to keep the fewest keys within D of the bake
 (:func:`keybake.reduce.reduce_with_report`), ``space="world"`` to bake world-space tracks (:func:`keybake.world`), and
-``fidelity=True`` to measure how far each bake, played back between its
-samples, strays from its source (:func:`keybake.report.bake_fidelity`, in
-:attr:`JobResult.fidelity`).  How far the method strays from the source's own
+``playback=True`` to measure how far each bake, played back between its
+samples, strays from its source (:func:`keybake.report.playback_deviation`, in
+:attr:`JobResult.playback`).  How far the method strays from the source's own
 interpolation (:mod:`keybake.fidelity`, measured by every resample) is in
 :attr:`JobResult.source_fidelity`.
 """
@@ -37,14 +37,14 @@ from .errors import KeybakeError, KeybakeWarning
 from .formats import FORMATS, bytes_per_sample, check_output, format_for, load, resolve_options, save
 from .formats.atomic import check_destination, oserror, temp_prefix
 from .fidelity import FIDELITY_KEY
-from .report import bake_fidelity
+from .report import playback_deviation
 from .resample import RESAMPLE_DEFAULTS, resample
 
 __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "JOB_OPTIONS"]
 
 #: The option names a job takes besides the resample keywords.
 JOB_OPTIONS = frozenset({"input_format", "output_format", "select", "reader_options", "writer_options", "resample",
-                         "fidelity", "space", "reduce"})
+                         "playback", "space", "reduce"})
 
 _GLOB_CHARS = set("*?[")
 
@@ -100,7 +100,7 @@ class JobResult:
     keys_in: int = 0
     keys_out: int = 0
     samples: int = 0
-    fidelity: dict | None = None
+    playback: dict | None = None
     source_fidelity: dict | None = None
     seconds: float = 0.0
     staged: str | None = None
@@ -113,7 +113,7 @@ class JobResult:
                 "error": self.error.render(flag_for) if self.error is not None else None,
                 "warnings": [w.render(flag_for) if isinstance(w, KeybakeWarning) else str(w) for w in self.warnings],
                 "tracks": self.tracks, "keysIn": self.keys_in, "keysOut": self.keys_out,
-                "samples": self.samples, "fidelity": self.fidelity, "sourceFidelity": self.source_fidelity,
+                "samples": self.samples, "playback": self.playback, "sourceFidelity": self.source_fidelity,
                 "seconds": round(self.seconds, 6)}
 
 
@@ -243,8 +243,8 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
             result.samples = max((t.key_count for t in baked.tracks), default=0)
             # the method against the source's own interpolation (keybake.fidelity, measured by every resample)
             result.source_fidelity = baked.metadata.get(FIDELITY_KEY)
-            if opts.get("fidelity") and opts.get("resample", True):
-                result.fidelity = bake_fidelity(anim, baked, sampling.get("method", RESAMPLE_DEFAULTS["method"]))
+            if opts.get("playback") and opts.get("resample", True):
+                result.playback = playback_deviation(anim, baked, sampling.get("method", RESAMPLE_DEFAULTS["method"]))
             if _in_place(str(dst)):
                 check_output(str(dst), opts.get("output_format"), **writer_options)
                 result.animation = baked

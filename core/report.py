@@ -9,7 +9,7 @@ import numpy as np
 from .model import Animation, Track
 from .quaternion import quat_angle
 
-__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG", "RunReport", "bake_fidelity"]
+__all__ = ["inspect_animation", "inspect_track", "HALF_TURN_WARN_DEG", "RunReport", "playback_deviation"]
 
 #: A key-to-key step at or above this (degrees) is ambiguous for slerp.
 HALF_TURN_WARN_DEG = 179.9
@@ -105,9 +105,9 @@ class RunReport:
         self.data["timings"]["bakeSeconds"] = round(sum(r.seconds for r in result.results), 6)
         for key in ("tracks", "keysIn", "keysOut", "samples"):
             self.data[key] = sum(f[key] for f in files)
-        measured = [f["fidelity"] for f in files if f.get("fidelity") and f["fidelity"]["maxRotDeg"] is not None]
+        measured = [f["playback"] for f in files if f.get("playback") and f["playback"]["maxRotDeg"] is not None]
         if measured:
-            self.data["fidelity"] = {"maxRotDeg": max(m["maxRotDeg"] for m in measured),
+            self.data["playback"] = {"maxRotDeg": max(m["maxRotDeg"] for m in measured),
                                      "maxPos": max(m["maxPos"] for m in measured)}
         self.data["failed"] = sum(not f["ok"] for f in files)
 
@@ -119,8 +119,13 @@ class RunReport:
         return json.dumps(self.as_dict(), indent=2, allow_nan=False) + "\n"
 
 
-def bake_fidelity(source: Animation, baked: Animation, method: str = "slerp") -> dict:
+def playback_deviation(source: Animation, baked: Animation, method: str = "slerp") -> dict:
     """How far a bake, played back as a dense bake is (slerp between its samples), strays from its source.
+
+    Not to be confused with :mod:`keybake.fidelity` (``sourceFidelity`` in
+    reports): that compares the *method* with the source's own
+    interpolation, before any sampling; this compares the *written bake*,
+    sampling included, with the source played by the method.
 
     Both are evaluated at the union of every source key time and every
     baked sample time plus each interval's midpoint (between two samples is

@@ -141,7 +141,7 @@ def test_every_command_help_has_examples_and_diff_defines_its_measures():
 def _fidelity(tmp_path, *args):
     result = run_cli(["resample", ARM, "-o", tmp_path / "f.json", "--report", "-", *args])
     assert result.code == 0, result.stderr
-    return json.loads(result.stdout)["fidelity"]
+    return json.loads(result.stdout)["playback"]
 
 
 def test_report_fidelity_is_zero_when_the_bake_plays_back_exactly_and_shrinks_quadratically(tmp_path):

@@ -196,4 +196,4 @@ def test_report_and_inspect_json_carry_the_fidelity_figures(tmp_path):
     shown = CliRunner().invoke(cli, ["inspect", "--json", fid("spin5.usda")])
     assert shown.exit_code == 0, shown.output
     (track,) = json.loads(shown.output)["tracks"]
-    assert track["fidelity"]["method"] == "slerp" and track["fidelity"]["maxRotDeg"] > 179
+    assert track["sourceFidelity"]["method"] == "slerp" and track["sourceFidelity"]["maxRotDeg"] > 179
