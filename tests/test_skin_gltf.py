@@ -6,7 +6,7 @@ transforms ``T · R · S`` (or ``matrix``) composed from the scene root;
 ``jointMatrix_j = globalTransform(joint_j) · inverseBindMatrix_j`` and
 ``p' = Σ_k w_k · jointMatrix_{j_k} · p`` one vertex at a time, the skinned
 mesh node's own transform ignored (spec §3.7.3).  Fixtures: our generated
-``rig.glb`` (fixtures/gltf/make_skin_fixtures.py), ``skinned.gltf``, and the
+``rig.glb`` (fixtures/gltf/skin/make_skin_fixtures.py), ``skinned.gltf``, and the
 Khronos sample SimpleSkin (CC0, fixtures/gltf/khronos/LICENSE.md).
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ from test_skin_cli import run_main
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 GLTF = os.path.join(HERE, "..", "fixtures", "gltf")
-RIG = os.path.join(GLTF, "rig.glb")
+RIG = os.path.join(GLTF, "skin", "rig.glb")
 SIMPLE = os.path.join(GLTF, "khronos", "SimpleSkin.gltf")
 RIGGED = os.path.join(GLTF, "khronos", "RiggedSimple.gltf")  # COLLADA2GLTF output, CC BY 4.0 (Cesium)
 COLUMN = os.path.join(GLTF, "skinned.gltf")
@@ -278,3 +278,16 @@ def test_cli_dry_run_reports_a_gltf_bake_and_writes_nothing(tmp_path, capsys):
     assert doc["prims"] == 2 and doc["samples"] == 13
     assert doc["vertices"] == len(spec.attribute(0, "POSITION")) + len(spec.attribute(1, "POSITION"))
     assert sorted(os.listdir(tmp_path)) == ["report.json"]
+
+
+def test_the_committed_rig_is_what_its_generator_writes(tmp_path):
+    import filecmp
+    import importlib.util
+
+    script = os.path.join(GLTF, "skin", "make_skin_fixtures.py")
+    spec = importlib.util.spec_from_file_location("make_skin_fixtures", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(str(tmp_path))
+    assert os.listdir(tmp_path) == ["rig.glb"]
+    assert filecmp.cmp(tmp_path / "rig.glb", RIG, shallow=False)
