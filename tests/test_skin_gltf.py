@@ -291,3 +291,30 @@ def test_the_committed_rig_is_what_its_generator_writes(tmp_path):
     module.main(str(tmp_path))
     assert os.listdir(tmp_path) == ["rig.glb"]
     assert filecmp.cmp(tmp_path / "rig.glb", RIG, shallow=False)
+
+
+def test_a_joint_scaled_to_zero_skins_to_finite_points_and_normals(tmp_path):
+    """Hiding a part by scaling its joint to 0 is common: its inverse transpose does not exist.
+
+    The joint is static here: keybake's tracks refuse a zero scale (the
+    reader reports it), so an animated one cannot be baked at all.
+    """
+    import json
+
+    doc = json.load(open(RIGGED))
+    anim = doc["animations"][0]
+    keep = [c for c in anim["channels"] if c["target"]["node"] != 3]
+    assert len(keep) == len(anim["channels"]) - 3
+    anim["channels"] = keep
+    doc["nodes"][3]["scale"] = [0.0, 0.0, 0.0]
+    path = tmp_path / "hidden.gltf"
+    path.write_text(json.dumps(doc))
+    spec = Spec(str(path))
+    seconds = np.array([0.5, 1.5])
+    bake = _bake(str(path), method="source", times=list(seconds * TCPS))
+    expected = np.array([spec.points(0, s) for s in seconds])
+    assert np.abs(bake.points["/node0/node1"] - expected).max() <= 1e-8 * _size(expected)
+    normals = bake.normals["/node0/node1"]
+    assert np.isfinite(normals).all()
+    length = np.linalg.norm(normals, axis=-1)
+    assert np.all((np.abs(length - 1) < 1e-9) | (length == 0))  # unit, or zero where only the hidden joint acts

@@ -31,6 +31,8 @@ DEFAULT_BLOCK = 1 << 14
 #: A joint whose stretch part A (M₃ = R·A) is within this of the identity
 #: (max abs entry) counts as rigid; when every joint is, DQS skips phase one.
 SCALE_TOL = 1e-12
+#: |det M₃| below this × (largest entry)³: a singular joint for normals (:func:`inverse_transpose`).
+SINGULAR = 1e-12
 
 
 def _check(points, joint_indices, weights, matrices):
@@ -222,9 +224,21 @@ def dqs(points, joint_indices, weights, skinning_matrices, *, block: int = DEFAU
 
 
 def inverse_transpose(m: np.ndarray) -> np.ndarray:
-    """Direction matrices (..., 4, 4) of the 3×3 parts' inverse transposes (no translation): how normals move."""
-    out = np.zeros(m.shape[:-2] + (4, 4))
-    out[..., :3, :3] = np.swapaxes(np.linalg.inv(m[..., :3, :3]), -1, -2)
+    """Direction matrices (..., 4, 4) of the 3×3 parts' inverse transposes (no translation): how normals move.
+
+    A singular 3×3 part (a joint scaled to zero, a common way to hide a part)
+    has no inverse; it gets its cofactor matrix instead, ``det · M⁻ᵀ`` where
+    the inverse exists — the same directions, defined everywhere — so its
+    normals stay finite (and are unit after the blend's normalisation).
+    """
+    m3 = np.asarray(m, dtype=np.float64)[..., :3, :3]
+    cof = np.stack([np.cross(m3[..., 1, :], m3[..., 2, :]), np.cross(m3[..., 2, :], m3[..., 0, :]),
+                    np.cross(m3[..., 0, :], m3[..., 1, :])], axis=-2)  # rows: cofactors of M's rows
+    det = np.einsum("...i,...i->...", m3[..., 0, :], cof[..., 0, :])
+    scale = np.abs(m3).max(axis=(-1, -2), initial=0.0)
+    regular = np.abs(det) > SINGULAR * np.maximum(scale, 1e-300) ** 3
+    out = np.zeros(m3.shape[:-2] + (4, 4))
+    out[..., :3, :3] = np.where(regular[..., None, None], cof / np.where(regular, det, 1.0)[..., None, None], cof)
     out[..., 3, 3] = 1.0
     return out
 
