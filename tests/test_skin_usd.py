@@ -317,9 +317,12 @@ def test_blend_shapes_are_applied_before_skinning_as_bakeskinning_does(tmp_path,
     times = np.arange(21.0)  # BakeSkinning bakes every frame; the weights are keyed at 0, 5, 15, 20
     ours, bake = overlay(src, tmp_path, method=method, skinning=skinning, times=times)
     token = {"source": None, "dqs": "dualQuaternion"}[skinning]
-    assert_close_to_oracle(ours, usd_baked(src, tmp_path, token), ["/Root/Face", "/Root/Plain"], times)
+    oracle = usd_baked(src, tmp_path, token)
+    assert_close_to_oracle(ours, oracle, ["/Root/Face", "/Root/Plain"], times)
+    assert_normals_equal(ours, oracle, bake, {"/Root/Face", "/Root/Plain"}, times)  # with normalOffsets
     face, plain = bake.points["/Root/Face"], bake.points["/Root/Plain"]
     assert np.abs(face - plain).max() > 0.2  # the same skinning without shapes: they matter
+    assert np.abs(bake.normals["/Root/Face"] - bake.normals["/Root/Plain"]).max() > 0.2
 
 
 def test_blend_shape_weight_keys_are_keys_of_the_bake():

@@ -90,14 +90,19 @@ class _RigJob:
     def normals(self, prim, kind: str):
         """Normals skinned as UsdSkel does: by the inverse transposes, each normal with its point's influences.
 
-        ``n_skel = unit(blend(N_j, geomBind⁻ᵀ n))`` with ``N_j = M_j⁻ᵀ`` (LBS,
+        ``n_skel = unit(blend(N_j, geomBind⁻ᵀ n))`` (``n``: the rest normal plus
+        the blend shapes' normalOffsets, vertex normals) with ``N_j = M_j⁻ᵀ`` (LBS,
         or DQS of the N_j), then ``n = G⁻ᵀ n_skel`` for ``G`` = skel to the
         bake's space (not renormalised, as UsdSkel.BakeSkinning leaves it).
         """
-        rest = prim.normals @ inverse_transpose(prim.geom_bind)[:3, :3].T
         pts = prim.normal_points
+        shapes = prim.blend_shapes
+        vertex = len(pts) == len(prim.points) and np.array_equal(pts, np.arange(len(pts)))
+        shaped = shapes is not None and shapes.has_normal_offsets and vertex
 
         def compute(ss):
+            rest = shapes.apply(prim.normals, self.times[ss], normals=True) if shaped else prim.normals
+            rest = rest @ inverse_transpose(prim.geom_bind)[:3, :3].T
             skel_n = unit(_BLEND[kind](rest, prim.joint_indices[pts], prim.weights[pts],
                                         inverse_transpose(self.matrices(ss)), block=self.block))
             return np.einsum("sij,svj->svi", inverse_transpose(self.to_space(prim, ss))[:, :3, :3], skel_n)

@@ -14,7 +14,10 @@ The weights ``w(t)`` are UsdSkel's (``AnimQuery.ComputeBlendShapeWeights``:
 linear between the authored samples, held outside them) for every
 ``--method``: they are scalars, which every method would interpolate
 linearly anyway between two keys, and BakeSkinning applies them so.
-``normalOffsets`` are not applied (reported).
+``normalOffsets`` (of the primary shapes and the inbetweens) are added to
+``vertex`` normals the same way, before the normals are skinned, as
+BakeSkinning does; a prim with normals of another interpolation keeps its
+normals without them (reported).
 """
 from __future__ import annotations
 
@@ -46,10 +49,29 @@ class BlendShapes:
         offsets = [np.asarray(o, dtype=np.float64).reshape(-1, 3) for o in query.ComputeSubShapePointOffsets()]
         #: per sub-shape: (point indices or None for every point, offsets (n, 3))
         self.sub_shapes = []
+        #: per sub-shape: normal offsets (n, 3), empty when it has none
+        self.normal_offsets = []
         for k, off in enumerate(offsets):
             shape = query.GetBlendShapeIndex(k)
             points = indices[shape] if len(indices[shape]) else None
             self.sub_shapes.append((points, off))
+            self.normal_offsets.append(self._normal_offsets(k, shape, len(off)))
+
+    def _normal_offsets(self, k: int, shape: int, n: int) -> np.ndarray:
+        """Sub-shape k's normal offsets: its inbetween's, the primary shape's, or none (the null shape)."""
+        inbetween = self.query.GetInbetween(k)
+        if inbetween:
+            value = inbetween.GetNormalOffsets()
+        elif n:
+            value = self.query.GetBlendShape(shape).GetNormalOffsetsAttr().Get()
+        else:
+            value = None
+        out = np.asarray(value if value is not None else [], dtype=np.float64).reshape(-1, 3)
+        return out if len(out) == n else np.zeros((0, 3))
+
+    @property
+    def has_normal_offsets(self) -> bool:
+        return any(len(o) for o in self.normal_offsets)
 
     def weights(self, times) -> np.ndarray:
         """(S, sub-shapes) weights at ``times`` (one UsdSkel call per sample: small arrays)."""
@@ -62,11 +84,16 @@ class BlendShapes:
             np.add.at(out[s], np.asarray(sub_idx, dtype=np.intp), np.asarray(sub_w, dtype=np.float64))
         return out
 
-    def apply(self, rest: np.ndarray, times) -> np.ndarray:
-        """(S, V, 3) rest points with the blend shapes at ``times`` added (a loop over sub-shapes, not samples)."""
+    def apply(self, rest: np.ndarray, times, normals: bool = False) -> np.ndarray:
+        """(S, V, 3) rest points (or ``vertex`` normals) with the shapes' offsets at ``times`` added.
+
+        A loop over the sub-shapes, not the samples.
+        """
         w = self.weights(times)
         out = np.broadcast_to(rest, (len(times),) + rest.shape).copy()
         for k, (points, off) in enumerate(self.sub_shapes):
+            if normals:
+                off = self.normal_offsets[k]
             if not off.size or not np.any(w[:, k]):
                 continue
             if points is None:
@@ -92,8 +119,6 @@ def read_blend_shapes(skinning_query, anim_query, prim, n_points: int, file: str
             warn(f"blend shape {shape.GetPath()}: pointIndices out of range; blend shapes not applied",
                  file=file, track=path)
             return None
-        if shape.GetNormalOffsetsAttr().HasAuthoredValue():
-            warn(f"blend shape {shape.GetPath()}: normalOffsets are not applied (points only)", file=file, track=path)
     mapper = skinning_query.GetBlendShapeMapper()
     anim = anim_query if anim_query and anim_query.GetBlendShapeOrder() else None
     return BlendShapes(query, mapper, anim, n_points)

@@ -138,10 +138,14 @@ def _skinned_prim(query, skel_joints: list, anim_query, file: str) -> SkinnedPri
             warn("blend shapes on a prim that is not point-based are not applied", file=file, track=path)
         else:
             shapes = read_blend_shapes(query, anim_query, prim, len(points), file)
+    normals = {} if rigid else _normals(prim, len(points))
+    if shapes is not None and shapes.has_normal_offsets and "normals" in normals and not np.array_equal(
+            normals["normal_points"], np.arange(len(points))):
+        warn("blend shapes' normalOffsets apply to vertex normals only: these normals are skinned without them",
+             file=file, track=path)
     return SkinnedPrim(path=path, points=points, joint_indices=idx, weights=weights,
                        geom_bind=_column(query.GetGeomBindTransform(Usd.TimeCode.EarliestTime()))[0],
-                       skinning=SKINNING_TOKENS[method], rigid=rigid, blend_shapes=shapes,
-                       **({} if rigid else _normals(prim, len(points))))
+                       skinning=SKINNING_TOKENS[method], rigid=rigid, blend_shapes=shapes, **normals)
 
 
 def _normals(prim, n_points: int) -> dict:
