@@ -12,7 +12,7 @@ Skinning (UsdSkel's definition, column-vector)::
 
     skel_j   = skel_parent(j) · local_j                (joint j in skeleton space)
     M_j      = skel_j · bind_j⁻¹                        (skinning matrix)
-    p_skel   = blend_k(w_k, M_{j_k}) applied to (geomBind · p)
+    p_skel   = blend_k(w_k, M_{j_k}) applied to (geomBind · (p + blend-shape offsets))
     p_gprim  = gprimLocalToWorld⁻¹ · skelLocalToWorld · p_skel
 """
 from __future__ import annotations
@@ -23,8 +23,9 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
 from ..errors import KeybakeError, warn
+from .shapes import read_blend_shapes
 
-__all__ = ["SkinnedPrim", "Rig", "find_rigs", "skel_space", "gprim_from_skel", "SKINNING_TOKENS"]
+__all__ = ["SkinnedPrim", "Rig", "find_rigs", "skel_space", "gprim_from_skel", "skel_to_world", "SKINNING_TOKENS"]
 
 #: primvars:skel:skinningMethod token -> keybake's name (``--skinning source``).
 SKINNING_TOKENS = {"classicLinear": "lbs", "dualQuaternion": "dqs"}
@@ -50,7 +51,9 @@ class SkinnedPrim:
     point-based (a Sphere, a Cube…, necessarily bound with constant
     influences): ``points`` is then its frame — the origin and the tips of
     its unit axes — whose skinned images give its new transform, as UsdSkel
-    skins such prims.
+    skins such prims.  ``blend_shapes``: its
+    :class:`~keybake.skin.shapes.BlendShapes` (added to the rest points
+    before skinning), or None.
     """
 
     path: str
@@ -63,6 +66,7 @@ class SkinnedPrim:
     normal_points: np.ndarray | None = None
     normals_skipped: str | None = None
     rigid: bool = False
+    blend_shapes: object | None = None
 
 
 @dataclass
@@ -87,15 +91,13 @@ class Rig:
     query: object = field(default=None, repr=False)
 
 
-def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
+def _skinned_prim(query, skel_joints: list, anim_query, file: str) -> SkinnedPrim | None:
     prim = query.GetPrim()
     path = str(prim.GetPath())
     rigid = not prim.IsA(UsdGeom.PointBased)
     if rigid and not prim.IsA(UsdGeom.Xformable):
         warn(f"a skinned {prim.GetTypeName()} is neither point-based nor xformable; not baked", file=file, track=path)
         return None
-    if query.HasBlendShapes():
-        warn("blend shapes are not applied (only joint skinning)", file=file, track=path)
     if rigid:
         rest = np.vstack([np.zeros(3), np.eye(3)])  # the frame: origin, then the unit axes' tips
     else:
@@ -130,10 +132,20 @@ def _skinned_prim(query, skel_joints: list, file: str) -> SkinnedPrim | None:
     if method not in SKINNING_TOKENS:
         raise KeybakeError(f"primvars:skel:skinningMethod: expected classicLinear or dualQuaternion, got {method!r}",
                            file=file, track=path)
+    shapes = None
+    if query.HasBlendShapes():
+        if rigid:
+            warn("blend shapes on a prim that is not point-based are not applied", file=file, track=path)
+        else:
+            shapes = read_blend_shapes(query, anim_query, prim, len(points), file)
+    normals = {} if rigid else _normals(prim, len(points))
+    if shapes is not None and shapes.has_normal_offsets and "normals" in normals and not np.array_equal(
+            normals["normal_points"], np.arange(len(points))):
+        warn("blend shapes' normalOffsets apply to vertex normals only: these normals are skinned without them",
+             file=file, track=path)
     return SkinnedPrim(path=path, points=points, joint_indices=idx, weights=weights,
                        geom_bind=_column(query.GetGeomBindTransform(Usd.TimeCode.EarliestTime()))[0],
-                       skinning=SKINNING_TOKENS[method], rigid=rigid,
-                       **({} if rigid else _normals(prim, len(points))))
+                       skinning=SKINNING_TOKENS[method], rigid=rigid, blend_shapes=shapes, **normals)
 
 
 def _normals(prim, n_points: int) -> dict:
@@ -178,7 +190,7 @@ def _rig(cache, binding, file: str) -> Rig:
               bind=bind, rest=rest if rest is not None else np.tile(np.eye(4), (len(joints), 1, 1)),
               anim=anim, anim_joint=anim_joint, query=query)
     for target in binding.GetSkinningTargets():
-        prim = _skinned_prim(target, joints, file)
+        prim = _skinned_prim(target, joints, anim_query, file)
         if prim is not None:
             rig.prims.append(prim)
     return rig
@@ -228,6 +240,16 @@ def gprim_from_skel(stage: Usd.Stage, skeleton: str, prim: str, times, *, parent
         space = cache.GetParentToWorldTransform(gprim) if parent else cache.GetLocalToWorldTransform(gprim)
         mats.append(np.linalg.solve(_column(space)[0], _column(cache.GetLocalToWorldTransform(skel_prim))[0]))
     out = np.array(mats).reshape(-1, 4, 4)
+    return out if varying else np.broadcast_to(out, (len(times), 4, 4))
+
+
+def skel_to_world(stage: Usd.Stage, skeleton: str, times) -> np.ndarray:
+    """``skelLocalToWorld`` (S, 4, 4) at ``times``, as UsdGeom composes it (once when it cannot vary)."""
+    skel_prim = stage.GetPrimAtPath(skeleton)
+    varying = _might_vary(skel_prim)
+    at = list(times) if varying else [times[0]] if len(times) else []
+    out = np.array([_column(UsdGeom.XformCache(Usd.TimeCode(float(t))).GetLocalToWorldTransform(skel_prim))[0]
+                    for t in at]).reshape(-1, 4, 4)
     return out if varying else np.broadcast_to(out, (len(times), 4, 4))
 
 
