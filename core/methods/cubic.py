@@ -267,12 +267,7 @@ def interval_rotvecs(rotation, valid):
 
 
 def prepare_cubic(keys) -> dict:
-    """Per-interval tables of ``cubic`` for concatenated keys (see module docstring).
-
-    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
-    (float64 and intp, C-contiguous: not cast again here).
-    """
+    """Per-interval tables of ``cubic`` for the concatenated :class:`Keys` (see module docstring)."""
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     dt, valid = interval_lengths(times, offsets)
     r = interval_rotvecs(rotation, valid)

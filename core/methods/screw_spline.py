@@ -45,12 +45,7 @@ def se3_log_translation(phi, t) -> np.ndarray:
 
 
 def prepare_screw_spline(keys) -> dict:
-    """Per-interval tables of ``screw-spline`` for concatenated keys.
-
-    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
-    (float64 and intp, C-contiguous: not cast again here).
-    """
+    """Per-interval tables of ``screw-spline`` for the concatenated :class:`Keys`."""
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     dt, valid = interval_lengths(times, offsets)
     r = interval_rotvecs(rotation, valid)

@@ -56,9 +56,7 @@ def _interior(offsets, K):
 def prepare_squad(keys) -> dict:
     """Inner points and Hermite tables of ``squad`` for concatenated keys.
 
-    ``keys`` has ``times`` (K,), ``rotation`` (K, 4) sign-continuous per track,
-    ``translation``, ``scale`` (K, 3) and ``offsets`` (tracks + 1,), as :func:`build_keys` makes them
-    (float64 and intp, C-contiguous: not cast again here).
+    ``keys``: the concatenated :class:`Keys` (float64, C order, as :func:`build_keys` makes them).
     """
     times, rotation, translation, scale, offsets = keys.times, keys.rotation, keys.translation, keys.scale, keys.offsets
     q = rotation
