@@ -25,9 +25,10 @@ import numpy as np
 
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .base import Scratch
+from .spline_method import SplineMethod
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
-    RaggedBlockTridiagonal, SplineMethod, acceleration_term, apply_right_jacobian, horner_derivative, interval_lengths,
+    RaggedBlockTridiagonal, acceleration_term, apply_right_jacobian, horner_derivative, interval_lengths,
     jacobian_coefficients, not_a_knot_coefficients, quat_from_rotvec, right_jacobian, right_jacobian_inverse,
     rotvec_from_quat, track_of_key,
 )

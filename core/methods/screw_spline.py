@@ -24,10 +24,10 @@ import numpy as np
 from ..quaternion import quat_conjugate, quat_multiply, quat_rotate
 from .base import Scratch
 from .cubic import interval_rotvecs, rotation_coefficients, spline_rates
+from .spline_method import SplineMethod
 from .spline_sampling import evaluate_u_tables, u_tables
 from .spline_support import (
     acceleration_term, interval_lengths, jacobian_coefficients, not_a_knot_coefficients, quat_from_rotvec,
-    SplineMethod,
 )
 
 __all__ = ["prepare_screw_spline", "evaluate_screw_spline", "derivative_screw_spline", "se3_log_translation"]

@@ -26,8 +26,6 @@ import math
 
 import numpy as np
 
-from .base import Method, keys_at_ends
-
 __all__ = [
     "c_functions", "jacobian_coefficients", "RaggedBlockTridiagonal", "not_a_knot_coefficients",
     "interval_lengths", "track_of_key", "rotvec_from_quat", "quat_from_rotvec", "skew",
@@ -373,30 +371,3 @@ def warn_unconverged(keys, tracks, method: str) -> None:
         label = keys.tracks[j].label if j < len(keys.tracks) else f"track {j}"
         warn(f"method {method!r}: the C2 rotation spline did not converge (keys about a half turn apart at very "
              f"uneven times); expected converging keys, so this track is only C1 at its keys", track=label)
-
-
-class SplineMethod(Method):
-    """A spline method built from three functions of its module (cubic, squad, screw-spline).
-
-    ``prepare_tables(keys)`` returns the state dict (with ``"unconverged"``
-    tracks, warned about, where the rotation solve fell back);
-    ``evaluate_tables(state, query, out_t, out_r, out_s)`` fills the buffers
-    (then every sample at u = 1 gets its key bit for bit: polynomials reach
-    the last key only up to rounding); ``derivative_tables(state, query, order)``.
-    """
-
-    prepare_tables = evaluate_tables = derivative_tables = None
-
-    def prepare(self, keys):
-        state = self.prepare_tables(keys)
-        if "unconverged" in state:
-            warn_unconverged(keys, state["unconverged"], self.name)
-        state["keys"] = keys
-        return state
-
-    def evaluate(self, state, query, out_t, out_r, out_s, out_e=None):
-        self.evaluate_tables(state, query, out_t, out_r, out_s)
-        keys_at_ends(state["keys"], query, out_t, out_r, out_s)
-
-    def derivative(self, state, query, order):
-        return self.derivative_tables(state, query, order)

@@ -29,8 +29,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..quaternion import SLERP_EPS, quat_conjugate, quat_multiply, quat_slerp
+from .spline_method import SplineMethod
 from .spline_support import (
-    SplineMethod, cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
+    cubic_hermite_coefficients, horner_derivative, interval_lengths, quat_from_rotvec,
     rotvec_from_quat, track_of_key,
 )
 
