@@ -25,7 +25,7 @@ import numpy as np
 
 from .compare import check_tolerances
 from .errors import KeybakeError
-from .hierarchy import affine_from_trs, compose, forest, shell_error, soa_from_affine, soa_shell_error
+from .hierarchy import forest, soa_compose, soa_from_affine, soa_from_trs, soa_shell_error
 from .methods import get_method
 from .model import Animation
 from .reduce_level import Level
@@ -40,6 +40,8 @@ REDUCE_DEFAULTS = dict(tolerance_m=1e-4, shell_m=0.03, meters_per_unit=0.01, met
 SPACES = ("world", "local")
 #: Samples (tracks × checked times) held per group of hierarchies; bounds memory (~300 B each).
 GROUP_SAMPLES = 1 << 21
+#: Samples (tracks × checked times) evaluated per call while building the reference.
+EVALUATE_SAMPLES = 1 << 17
 
 
 def _meters_per_unit(animation: Animation) -> float:
@@ -169,36 +171,47 @@ def _offsets(animation: Animation, members, grid, world: bool) -> dict:
 
 
 def _reference(tracks, members, f, grid, reference, shell, offsets=None):
-    """Reference world maps (n, G, 3, 4) of a group (rows = ``members``), their parent rows, and
-    each inner track's descendants: origins in its frame (G, k, 3) and the chain's stretch (G, k).
+    """Reference world maps (12, n·G) of a group (rows = ``members``; component-major, row r at grid
+    index g in column r·G + g), their parent rows, and each inner track's descendants: origins in its
+    frame (G, k, 3) and the chain's stretch (G, k).
 
     ``offsets`` (row -> (G, 3, 4)) are applied before each track's local map (the prims between it and its
     parent track)."""
-    group = [tracks[j] for j in members]
-    t, r, s, _ = evaluate(group, grid, method=reference)
-    local = affine_from_trs(t, r, s)
+    g, n = len(grid), len(members)
+    local, stretch = np.empty((12, n * g)), np.empty((n, g))
+    per = max(1, EVALUATE_SAMPLES // max(g, 1))
+    for lo in range(0, n, per):  # blocks, so the (P, 3)/(P, 4) buffers stay small
+        block = [tracks[j] for j in members[lo:lo + per]]
+        t, r, s, _ = evaluate(block, grid, method=reference)
+        local[:, lo * g:(lo + len(block)) * g] = soa_from_trs(t.reshape(-1, 3), r.reshape(-1, 4), s.reshape(-1, 3))
+        stretch[lo:lo + len(block)] = np.abs(s).max(axis=-1)
     for i, c in (offsets or {}).items():
-        local[i] = compose(c, local[i])
-    s = np.abs(s).max(axis=-1, keepdims=True) * np.ones_like(s)
-    for i, c in (offsets or {}).items():  # the offset's own stretch
-        s[i] *= np.linalg.norm(c[:, :, :3], axis=(1, 2), ord=2)[:, None]
+        cols = slice(i * g, (i + 1) * g)
+        local[:, cols] = soa_compose(soa_from_affine(c), local[:, cols])
+        stretch[i] *= np.linalg.norm(c[:, :, :3], axis=(1, 2), ord=2)  # the offset's own stretch
     row = {int(j): i for i, j in enumerate(members)}
     parent_row = np.array([row.get(int(f.parent[j]), -1) for j in members], dtype=np.intp)
+    if not (parent_row >= 0).any():
+        return local, parent_row, {}
     world = local.copy()
-    for i in range(len(members)):  # members are ordered parents first
-        if parent_row[i] >= 0:
-            world[i] = compose(world[parent_row[i]], local[i])
-    return world, parent_row, _descendants(local, s, parent_row)
+    for level in f.levels(members):  # parents first: each level composes with the one above, all at once
+        rows = np.array([row[int(j)] for j in level], dtype=np.intp)
+        rows = rows[parent_row[rows] >= 0]
+        if rows.size:
+            cols = (rows[:, None] * g + np.arange(g)).reshape(-1)
+            pcols = (parent_row[rows][:, None] * g + np.arange(g)).reshape(-1)
+            world[:, cols] = soa_compose(world[:, pcols], local[:, cols])
+    return world, parent_row, _descendants(local, g, stretch, parent_row)
 
 
-def _descendants(local, scale, parent_row) -> dict:
+def _descendants(local, g, stretch, parent_row) -> dict:
     """row -> (origins (G, k, 3), stretch (G, k)) of every descendant, in the row's frame.
 
-    A descendant's vertex ``o + C v`` (``|v| = R``) lies within ``R·stretch`` of
-    its origin ``o``: ``stretch`` is the product of the largest |scale| along
-    the chain of local maps ``C`` down to it.
+    ``local`` (12, n·G) are the rows' local maps, ``stretch`` (n, G) the largest
+    |scale| of each.  A descendant's vertex ``o + C v`` (``|v| = R``) lies
+    within ``R·stretch`` of its origin ``o``: ``stretch`` is the product of the
+    largest |scale| along the chain of local maps ``C`` down to it.
     """
-    stretch = np.abs(scale).max(axis=-1)  # (n, G)
     pending, below = {}, {}
     for i in reversed(range(len(parent_row))):  # every child has a later row than its parent
         if i in pending:  # all of i's children are done
@@ -207,12 +220,13 @@ def _descendants(local, scale, parent_row) -> dict:
         p = parent_row[i]
         if p < 0:
             continue
+        m = local[:, i * g:(i + 1) * g].T.reshape(g, 3, 4)
         pts, st = pending.setdefault(p, ([], []))
-        pts.append(local[i][:, None, :, 3])  # the child's own origin
+        pts.append(m[:, None, :, 3])  # the child's own origin
         st.append(stretch[i][:, None])
         if i in below:  # and its descendants, carried by its local map
             x, k = below[i]
-            pts.append(np.einsum("gij,gkj->gki", local[i][:, :, :3], x) + local[i][:, None, :, 3])
+            pts.append(np.einsum("gij,gkj->gki", m[:, :, :3], x) + m[:, None, :, 3])
             st.append(stretch[i][:, None] * k)
     return below
 
@@ -222,9 +236,9 @@ def _reduce_group(animation, members, f, budgets, shell, method, reference, meth
     grid = _checked_times([tracks[j] for j in members])
     offsets = _offsets(animation, members, grid, world)
     ref, parent_row, below = _reference(tracks, members, f, grid, reference, shell, offsets)
-    ref = soa_from_affine(ref)
     world_maps = np.empty_like(ref)
     out = {}
+    err = np.empty((len(members), len(grid)))  # the re-evaluated result's shell error
     row_of = {int(j): i for i, j in enumerate(members)}
     for level_members in f.levels(members):
         rows = np.array([row_of[int(j)] for j in level_members], dtype=np.intp)
@@ -232,14 +246,11 @@ def _reduce_group(animation, members, f, budgets, shell, method, reference, meth
                             grid, ref, world_maps, [below.get(int(i)) for i in rows], shell, method,
                             [offsets.get(int(i)) for i in rows])
         keep = search(level)
-        reduced = repair(level, keep, evaluate, method_name)
+        reduced, err[rows] = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr
-    err = soa_shell_error(world_maps - ref, shell).reshape(len(members), len(grid))  # the re-evaluated result
-    figures = {}
-    for i, j in enumerate(members):
-        worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
-        figures[int(j)] = (float(err[i, worst]), float(grid[worst]))
+    worst = np.argmax(np.where(np.isnan(err), np.inf, err), axis=1)
+    figures = {int(j): (float(err[i, worst[i]]), float(grid[worst[i]])) for i, j in enumerate(members)}
     return out, figures, len(grid)
 
 
@@ -267,7 +278,7 @@ def measure_errors(original: Animation, result: Animation, *, shell: float, meth
         offsets = _offsets(original, members, grid, space == "world")
         ref = _reference(original.tracks, members, f, grid, reference, shell, offsets)[0]
         got = _reference(result.tracks, members, f, grid, method, shell, offsets)[0]
-        err = shell_error(got - ref, shell)
+        err = soa_shell_error(got - ref, shell).reshape(len(members), len(grid))
         for i, j in enumerate(members):
             worst = int(np.argmax(np.where(np.isnan(err[i]), np.inf, err[i])))
             out[j] = (float(err[i, worst]) if np.isfinite(err[i, worst]) else float("inf"), float(grid[worst]))

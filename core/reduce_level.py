@@ -1,6 +1,8 @@
 """The tracks of one hierarchy level, concatenated, and their error measure (for :mod:`keybake.reduce_search`).
 
-An error is the world-space displacement of the track's virtual vertices
+The keys are a :class:`keybake.methods.Keys` (the same concatenation every
+method reads), so a candidate segment is a gather of those arrays.  An
+error is the world-space displacement of the track's virtual vertices
 (:func:`~keybake.hierarchy.soa_shell_error`), with the parent's *reduced*
 world map; a track with children must also keep its budget at its
 descendants' vertices, bounded by ``|Δ o| + R·stretch·‖ΔA‖_F`` for a
@@ -14,15 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .hierarchy import soa_compose, soa_shell_error
-from .model import track_euler
-from .quaternion import quat_make_continuous
+from .methods import Keys, build_keys
 
-__all__ = ["Level"]
+__all__ = ["Level", "rows_index"]
 
 
 @dataclass
 class Level:
-    """The keys of the tracks of one level, concatenated (K keys), and their context.
+    """The keys of the tracks of one level (``keys``: K keys, ``keys.offsets`` per track) and their context.
 
     ``rows`` are the tracks' rows in the group arrays ``ref`` (reference
     world maps) and ``world`` (reduced world maps, filled level by level),
@@ -31,20 +32,13 @@ class Level:
     track's frame with ``stretch`` (level tracks, G, k) and ``inner`` (level
     tracks,) marking the tracks that have any (padded by repeating the first);
     ``parent_rows`` the parent's row or -1.  ``grid_index`` (K,) is
-    each key's index in the checked times ``grid`` (G,).
+    each key's index in the checked times ``grid`` (G,); ``track_of`` (K,) its track.
     """
 
-    tracks: tuple
+    keys: Keys
     rows: np.ndarray
     parent_rows: np.ndarray
     budget: np.ndarray
-    offsets: np.ndarray
-    times: np.ndarray
-    translation: np.ndarray
-    rotation: np.ndarray
-    scale: np.ndarray
-    euler: np.ndarray
-    order: np.ndarray
     track_of: np.ndarray
     grid_index: np.ndarray
     grid: np.ndarray
@@ -58,20 +52,19 @@ class Level:
     offset: np.ndarray = None
     has_offset: np.ndarray = None
 
+    # the key arrays, as the search reads them
+    tracks = property(lambda self: self.keys.tracks)
+    offsets = property(lambda self: self.keys.offsets)
+    times = property(lambda self: self.keys.times)
+
     @classmethod
     def build(cls, tracks, rows, parent_rows, budget, grid, ref, world, below, shell, method,
               offsets=None) -> "Level":
-        counts = [t.key_count for t in tracks]
-        cat = lambda arrays: np.concatenate(arrays)  # noqa: E731
-        eulers = [track_euler(t) for t in tracks] if method.needs_euler else [(np.zeros((c, 3)), "XYZ") for c in counts]
-        times = cat([t.times for t in tracks])
-        return cls(tuple(tracks), np.asarray(rows), np.asarray(parent_rows), np.asarray(budget, dtype=np.float64),
-                   np.concatenate([[0], np.cumsum(counts)]).astype(np.intp), times,
-                   cat([t.translation for t in tracks]), cat([quat_make_continuous(t.rotation) for t in tracks]),
-                   cat([t.scale for t in tracks]), cat([e for e, _ in eulers]),
-                   np.repeat(np.array([o for _, o in eulers], dtype=object), counts),
-                   np.repeat(np.arange(len(tracks)), counts), np.searchsorted(grid, times), grid,
-                   ref, world, *_pad(below, len(grid)), shell, method, *_offsets_soa(offsets, len(tracks), len(grid)))
+        keys = build_keys(tracks, euler=method.needs_euler)
+        counts = np.diff(keys.offsets)
+        return cls(keys, np.asarray(rows), np.asarray(parent_rows), np.asarray(budget, dtype=np.float64),
+                   np.repeat(np.arange(len(counts)), counts), np.searchsorted(grid, keys.times), grid,
+                   ref, world, *_pad(below, len(grid)), shell, method, *_offsets_soa(offsets, len(counts), len(grid)))
 
     def world_of(self, local, track, g) -> np.ndarray:
         """World maps (12, P) of tracks ``track`` (P,) at grid indices ``g`` (P,) with local maps ``local`` (12, P).
@@ -99,20 +92,59 @@ class Level:
         """
         delta = self.world_of(local, track, g) if world is None else world
         delta = delta - self.ref[:, self.rows[track] * len(self.grid) + g]
-        err = soa_shell_error(delta, self.shell)
+        return self._budget_measure(delta, soa_shell_error(delta, self.shell), track, g)
+
+    def row_errors(self, local, js) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World maps (12, m·G), budget measure and shell error (m·G,) of whole tracks ``js`` (m,) at every
+        checked time, from their local maps ``local`` (12, m·G) (track-major: ``js[i]`` at grid index g is
+        column i·G + g).  Each track's columns are one contiguous run in the group arrays, so they are
+        taken as blocks (one slice when the rows are consecutive), not gathered one sample at a time."""
+        g = len(self.grid)
+        m = len(js)
+        if self.offset is not None and self.has_offset[js].any():
+            moved = np.flatnonzero(self.has_offset[js])
+            cols = (moved[:, None] * g + np.arange(g)).reshape(-1)
+            src = (js[moved][:, None] * g + np.arange(g)).reshape(-1)
+            local = local.copy()
+            local[:, cols] = soa_compose(self.offset[:, src], local[:, cols])
+        world = local
+        prow = self.parent_rows[js]
+        if (prow >= 0).any():
+            world = local.copy()
+            has = np.flatnonzero(prow >= 0)
+            cols = (has[:, None] * g + np.arange(g)).reshape(-1)
+            parent = self.world.reshape(12, -1, g)[:, rows_index(prow[has])].reshape(12, -1)
+            world[:, cols] = soa_compose(parent, local[:, cols])
+        delta = world - self.ref.reshape(12, -1, g)[:, rows_index(self.rows[js])].reshape(12, m * g)
+        shell = soa_shell_error(delta, self.shell)
+        if not self.inner[js].any():
+            return world, shell, shell
+        return world, self._budget_measure(delta, shell, np.repeat(js, g), np.tile(np.arange(g), m)), shell
+
+    def _budget_measure(self, delta, err, track, g) -> np.ndarray:
+        """The shell error ``err`` (P,), raised where a track has descendants to their vertices' bound."""
         inner = self.inner[track]
-        if inner.any():
-            d = delta[:, inner]
-            pts = self.below[track[inner], g[inner]]  # (p, k, 3)
-            x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
-            sq = 0.0
-            for i in range(3):
-                row = d[4 * i, :, None] * x + d[4 * i + 1, :, None] * y + d[4 * i + 2, :, None] * z + d[4 * i + 3, :, None]
-                sq = sq + row * row
-            lin = np.sqrt(sum(d[4 * i + j] ** 2 for i in range(3) for j in range(3)))
-            bound = np.sqrt(sq) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
-            err[inner] = np.maximum(err[inner], bound.max(axis=1))
+        if not inner.any():
+            return err
+        err = err.copy()
+        d = delta[:, inner]
+        pts = self.below[track[inner], g[inner]]  # (p, k, 3)
+        x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
+        sq = 0.0
+        for i in range(3):
+            row = d[4 * i, :, None] * x + d[4 * i + 1, :, None] * y + d[4 * i + 2, :, None] * z + d[4 * i + 3, :, None]
+            sq = sq + row * row
+        lin = np.sqrt(sum(d[4 * i + j] ** 2 for i in range(3) for j in range(3)))
+        bound = np.sqrt(sq) + self.shell * self.stretch[track[inner], g[inner]] * lin[:, None]
+        err[inner] = np.maximum(err[inner], bound.max(axis=1))
         return err
+
+
+def rows_index(rows):
+    """``rows`` (m,) as an index of the track axis: a slice (a view, no copy) when they are consecutive."""
+    if len(rows) and rows[-1] - rows[0] == len(rows) - 1 and np.all(np.diff(rows) == 1):
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
 
 
 def _offsets_soa(offsets, n, g):

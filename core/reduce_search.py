@@ -3,14 +3,16 @@
 All tracks of one level (same depth) are reduced together, vectorised over
 tracks and candidate keys.  A candidate segment is tested by evaluating the
 method on a small track of its two end keys (plus the keys around them) at
-every original key time between them, all candidates of a round in one
-call (:func:`_pair_errors`).  :func:`search` first tries each whole track as
-one segment, then walks the others greedily (:func:`greedy`: the furthest
-reach from each kept key, pieces of :data:`CHUNK_KEYS` keys side by side),
-then drops any kept key that can still go (:func:`merge`).  :func:`repair`
+the original key times between them, all candidates of a round in one call
+(:func:`_pair_errors`).  :func:`search` first tries each whole track as one
+segment, then walks the others greedily (:func:`greedy`: from each kept key
+a reach close to the furthest one, pieces of :data:`CHUNK_KEYS` keys side by
+side, each next candidate predicted from the errors measured so far), then
+drops any kept key that can still go (:func:`merge`).  :func:`repair`
 re-evaluates the whole reduced level with the real method at every checked
-time (key times and midpoints) and puts back original keys around any time
-beyond its budget, until none is: the bound is measured, not assumed.
+time (key times and midpoints), then only the tracks it changed, and puts
+back original keys around any time beyond its budget, until none is: the
+bound is measured, not assumed.
 
 The error measure is :meth:`keybake.reduce_level.Level.errors`.
 """
@@ -21,41 +23,50 @@ import numpy as np
 from .errors import KeybakeError
 from .hierarchy import soa_from_trs
 from .methods import Keys, Query
-from .reduce_level import Level
+from .reduce_level import Level, rows_index
 
-__all__ = ["search", "greedy", "merge", "repair", "POINTS_PER_CALL", "CHUNK_KEYS"]
+__all__ = ["search", "greedy", "merge", "repair", "POINTS_PER_CALL", "CHUNK_KEYS", "ACCEPT"]
 
-#: Candidate points evaluated per method call, bounding temporaries (~200 B each).
-POINTS_PER_CALL = 1 << 18
-#: Longest piece of a track the greedy search walks on its own (pieces run side by side).
-CHUNK_KEYS = 32
+#: Candidate points evaluated per method call: temporaries of this many doubles stay in the CPU's cache
+#: (2**15 ran the search 1.5x faster than 2**18 on bench/reduce.py).
+POINTS_PER_CALL = 1 << 15
+#: Longest piece of a track the greedy search walks on its own (pieces run side by side; merge retests the seams).
+CHUNK_KEYS = 256
+#: A passing reach whose error is at least this share of the budget ends its walk: on smooth motion the
+#: error grows as the square of the length, so one key further would fail (about (L+1)²/L² worse).
+ACCEPT = 0.9
+#: Largest factor by which a prediction lengthens the last passing reach.
+GROW = 4.0
+#: Sampled points of the cheap first test of a whole track as one segment (the full test follows a pass).
+WHOLE_PRETEST = 33
 
 
-def _pair_errors(level: Level, a, b, before=None, after=None) -> np.ndarray:
+def _pair_errors(level: Level, a, b, before=None, after=None, at_most=None) -> np.ndarray:
     """Largest error of each segment a[i] -> b[i] (global key indices) at the original key times between them.
 
     Each segment is evaluated as a small track of its two keys plus the kept
     key ``before`` a and the key ``after`` b (default: the original
     neighbours; -1 for none), so a method that reads neighbouring keys (a
     spline) sees about the curve it will play; a method that does not is
-    unaffected by them.
+    unaffected by them.  ``at_most``: test only that many key times, evenly
+    spread, ends included (a cheap first look).
     """
     first, last = level.offsets[level.track_of[a]], level.offsets[level.track_of[a] + 1] - 1
     before = np.where(a > first, a - 1, -1) if before is None else before
     after = np.where(b < last, b + 1, -1) if after is None else after
+    counts = b - a + 1 if at_most is None else np.minimum(b - a + 1, at_most)
     out = np.empty(len(a))
-    counts = b - a + 1
     ends = np.cumsum(counts)
     lo = 0
     while lo < len(a):
         hi = int(np.searchsorted(ends, (ends[lo - 1] if lo else 0) + POINTS_PER_CALL, side="right"))
         hi = max(hi, lo + 1)
-        out[lo:hi] = _pair_errors_block(level, a[lo:hi], b[lo:hi], before[lo:hi], after[lo:hi])
+        out[lo:hi] = _pair_errors_block(level, a[lo:hi], b[lo:hi], before[lo:hi], after[lo:hi], counts[lo:hi])
         lo = hi
     return out
 
 
-def _windows(level: Level, a, b, before, after):
+def _windows(a, b, before, after):
     """Global key indices of each candidate's small track [before?, a, b, after?], its offsets and a/b slots."""
     has_before, has_after = before >= 0, after >= 0
     counts = 2 + has_before + has_after
@@ -69,34 +80,41 @@ def _windows(level: Level, a, b, before, after):
     return idx, offsets, slot_a
 
 
-def _pair_errors_block(level: Level, a, b, before, after) -> np.ndarray:
-    s = len(a)
-    counts = b - a + 1
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    cand = np.repeat(np.arange(s), counts)
-    key = np.arange(int(counts.sum())) - np.repeat(starts, counts) + np.repeat(a, counts)
-    idx, offsets, slot_a = _windows(level, a, b, before, after)
-    rot = level.rotation[idx]
-    for k in range(1, 4):  # the reduced track is made sign-continuous between its kept keys
-        at = offsets[:-1] + k
+def _segment_keys(level: Level, a, b, before, after) -> tuple[Keys, np.ndarray]:
+    """The candidates' small tracks as one :class:`Keys` (sign-continuous), and each one's slot of key a."""
+    idx, offsets, slot_a = _windows(a, b, before, after)
+    k = level.keys
+    rot = k.rotation[idx]
+    for step in range(1, 4):  # the reduced track is made sign-continuous between its kept keys
+        at = offsets[:-1] + step
         at = at[at < offsets[1:]]
         flip = np.einsum("ij,ij->i", rot[at], rot[at - 1]) < 0
         rot[at[flip]] *= -1.0
+    track = level.track_of[a]
+    keys = Keys(times=k.times[idx], translation=k.translation[idx], rotation=rot, scale=k.scale[idx],
+                euler=k.euler[idx], order=k.order[idx], offsets=offsets, tracks=tuple(k.tracks[j] for j in track))
+    return keys, slot_a
+
+
+def _pair_errors_block(level: Level, a, b, before, after, counts) -> np.ndarray:
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    cand = np.repeat(np.arange(len(a)), counts)
+    j = np.arange(int(counts.sum())) - starts[cand]
+    span = (b - a)[cand]
+    key = a[cand] + j * span // np.maximum(counts[cand] - 1, 1)  # every key when counts = b - a + 1
+    keys, slot_a = _segment_keys(level, a, b, before, after)
     t0, t1 = level.times[a], level.times[b]
     tk = level.times[key]
     u = np.clip((tk - t0[cand]) / (t1 - t0)[cand], 0.0, 1.0)
-    track = level.track_of[a]
-    keys = Keys(times=level.times[idx], translation=level.translation[idx], rotation=rot,
-                scale=level.scale[idx], euler=level.euler[idx], order=level.order[idx],
-                offsets=offsets, tracks=tuple(level.tracks[j] for j in track))
     i0 = slot_a[cand]
-    query = Query(i0=i0, i1=i0 + 1, u=u, first=offsets[:-1][cand], last=offsets[1:][cand] - 1, t=tk, track=cand)
+    query = Query(i0=i0, i1=i0 + 1, u=u, first=keys.offsets[:-1][cand], last=keys.offsets[1:][cand] - 1, t=tk,
+                  track=cand)
     p = len(u)
     out_t, out_r, out_s = np.empty((p, 3)), np.empty((p, 4)), np.empty((p, 3))
     out_e = np.empty((p, 3)) if level.method.produces_euler else None
     with np.errstate(over="ignore", invalid="ignore"):
         level.method.evaluate(level.method.prepare(keys), query, out_t, out_r, out_s, out_e)
-        err = level.errors(soa_from_trs(out_t, out_r, out_s), track[cand], level.grid_index[key])
+        err = level.errors(soa_from_trs(out_t, out_r, out_s), level.track_of[a][cand], level.grid_index[key])
     err = np.where(np.isfinite(err), err, np.inf)
     return np.maximum.reduceat(err, starts)
 
@@ -105,10 +123,13 @@ def search(level: Level, chunk: int = None) -> np.ndarray:
     """Keys to keep, (K,) bool: :func:`greedy` over chunks, then :func:`merge` across their seams."""
     chunk = CHUNK_KEYS if chunk is None else chunk
     # first each whole track as one segment: constant and linear tracks settle in one test, and a
-    # method whose long segments fit better than its short ones (an eased curve) is not cut short
+    # method whose long segments fit better than its short ones (an eased curve) is not cut short;
+    # a sampled look first, so a moving track costs a few points, not one per key
     first, last = level.offsets[:-1], level.offsets[1:] - 1
     open_ = np.flatnonzero(last - first > 1)
     whole = np.zeros(len(first), dtype=bool)
+    if open_.size:
+        open_ = open_[_pair_errors(level, first[open_], last[open_], at_most=WHOLE_PRETEST) <= level.budget[open_]]
     if open_.size:
         whole[open_] = _pair_errors(level, first[open_], last[open_]) <= level.budget[open_]
     keep, seams = greedy(level, chunk, skip=whole)
@@ -117,32 +138,48 @@ def search(level: Level, chunk: int = None) -> np.ndarray:
 
 def _chunks(level: Level, chunk: int, skip):
     """Start and end key (global indices) of pieces of at most ``chunk`` intervals of each track not in ``skip``."""
-    starts, ends = [], []
-    for lo, hi, done in zip(level.offsets[:-1], level.offsets[1:], skip):
-        if done:
-            continue
-        edges = np.unique(np.r_[np.arange(lo, hi - 1, chunk), hi - 1])
-        starts.append(edges[:-1])
-        ends.append(edges[1:])
-    cat = lambda a: np.concatenate(a) if a else np.zeros(0, np.intp)  # noqa: E731
-    return cat(starts).astype(np.intp), cat(ends).astype(np.intp)
+    lo, hi = level.offsets[:-1], level.offsets[1:] - 1
+    todo = ~skip & (hi > lo)
+    lo, hi = lo[todo], hi[todo]
+    pieces = -(-(hi - lo) // chunk)  # ceil
+    piece = np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    start = np.repeat(lo, pieces) + piece * chunk
+    stop = np.minimum(start + chunk, np.repeat(hi, pieces))
+    return start.astype(np.intp), stop.astype(np.intp)
 
 
-_UP, _DOWN, _BISECT = 0, 1, 2
+def _next_candidate(a, good, e_good, bad, e_bad, stop, budget):
+    """The next end to test between the furthest pass ``good`` and the nearest failure ``bad``.
+
+    On smooth motion the error grows as the square of the reach, so its
+    square root is about linear in the reach: the candidate is where that
+    line meets the budget (from the bracket, or scaling the last pass by at
+    most :data:`GROW` while no failure is known); a non-finite failure bisects.
+    """
+    root = np.sqrt(budget)
+    rg = np.sqrt(np.maximum(e_good, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rb = np.sqrt(e_bad)
+        inside = good + (bad - good) * (root - rg) / (rb - rg)
+        grown = a + (good - a) * np.minimum(np.where(rg > 0, root / rg, GROW), GROW)
+    pick = np.where(bad <= stop, np.where(np.isfinite(rb), inside, 0.5 * (good + bad)), grown)
+    pick = np.where(np.isfinite(pick), np.floor(pick), good + 1)
+    return np.clip(pick.astype(np.intp), good + 1, np.minimum(bad - 1, stop))
 
 
 def greedy(level: Level, chunk: int, skip=None) -> tuple[np.ndarray, np.ndarray]:
-    """Furthest-reaching segments: from each kept key, the furthest key the segment may end at.
+    """Far-reaching segments: from each kept key, an end as far as the budget allows.
 
     Every piece of at most ``chunk`` intervals (:func:`_chunks`) advances at
     once; each round tests one candidate end per piece, all pieces'
     candidates in one :func:`_pair_errors` call.  A segment's first
     candidate is as long as the piece's previous segment (smooth motion
-    changes slowly); from there the reach gallops up (doubling steps) while
-    tests pass, or down while they fail, then bisects between the furthest
-    pass and the nearest failure.  Returns ``keep`` (K,) and ``seams`` (K,),
-    the pieces' inner boundaries (kept by construction; :func:`merge`
-    retests them).  Tracks marked in ``skip`` (tracks,) keep only their end keys.
+    changes slowly); the next ones are predicted from the errors measured
+    (:func:`_next_candidate`).  A segment ends at its furthest pass when the
+    next key is known to fail, or when the pass used :data:`ACCEPT` of the
+    budget.  Returns ``keep`` (K,) and ``seams`` (K,), the pieces' inner
+    boundaries (kept by construction; :func:`merge` retests them).  Tracks
+    marked in ``skip`` (tracks,) keep only their end keys.
     """
     k = len(level.times)
     keep = np.zeros(k, dtype=bool)
@@ -153,46 +190,33 @@ def greedy(level: Level, chunk: int, skip=None) -> tuple[np.ndarray, np.ndarray]
     seams[start] = True
     seams[level.offsets[:-1]] = False
     keep[start] = True
-    a = start.copy()                              # current segment start of each piece
-    good = np.minimum(a + 1, stop)                # furthest end known to pass (an adjacent key always may)
-    bad = np.full(len(a), -1)                     # nearest end known to fail
-    step = np.ones(len(a), dtype=np.intp)         # gallop step
-    phase = np.zeros(len(a), dtype=np.int8)
+    a = start.copy()                                 # current segment start of each piece
     budget = level.budget[level.track_of[start]] if len(start) else np.zeros(0)
+    good, e_good, tested = np.minimum(a + 1, stop), np.zeros(len(a)), np.zeros(len(a), bool)
+    bad, e_bad = stop + 1, np.full(len(a), np.inf)   # nearest end known to fail (none: past the piece)
+    cand = np.minimum(a + 4, stop)
     while True:
         active = np.flatnonzero(a < stop)
         if active.size == 0:
             return keep, seams
-        g, b, st, ph = good[active], bad[active], step[active], phase[active]
-        cand = np.where(ph == _UP, np.minimum(g + st, stop[active]),
-                        np.where(ph == _DOWN, b - st, (g + b) // 2))
-        ph = np.where((ph == _DOWN) & (cand <= g), _BISECT, ph)
-        cand = np.where(ph == _BISECT, (g + b) // 2, cand)
-        settle = ((ph == _UP) & (g >= stop[active])) | ((ph == _BISECT) & (b - g <= 1))
-        test = ~settle
-        if test.any():
-            idx, c = active[test], cand[test]
-            ok = _pair_errors(level, a[idx], c) <= budget[idx]
-            was = phase[idx]
-            good[idx[ok]] = c[ok]
-            bad[idx[~ok]] = c[~ok]
-            # up: passes double the step, a failure turns down (first test) or to bisection;
-            # down: failures double the step, a pass turns to bisection
-            first = (was == _UP) & (step[idx] > 1) & (good[idx] == a[idx] + 1)
-            step[idx] = np.where(was == _BISECT, step[idx], np.where(ok == (was == _UP), 2 * step[idx],
-                                                                    np.maximum(1, (c - a[idx]) // 8)))
-            phase[idx] = np.where(was == _BISECT, _BISECT,
-                                  np.where(was == _UP, np.where(ok, _UP, np.where(first, _DOWN, _BISECT)),
-                                           np.where(ok, _BISECT, _DOWN)))
+        g = good[active]
+        settle = (g >= stop[active]) | (bad[active] - g <= 1) | (tested[active] & (e_good[active] >= ACCEPT * budget[active]))
+        idx = active[~settle]
+        if idx.size:
+            c = cand[idx]
+            e = _pair_errors(level, a[idx], c)
+            ok = e <= budget[idx]
+            good[idx[ok]], e_good[idx[ok]], tested[idx[ok]] = c[ok], e[ok], True
+            bad[idx[~ok]], e_bad[idx[~ok]] = c[~ok], e[~ok]
+            cand[idx] = _next_candidate(a[idx], good[idx], e_good[idx], bad[idx], e_bad[idx], stop[idx], budget[idx])
         done = active[settle]
         end = good[done]
         keep[end] = True
         length = end - a[done]
         a[done] = end
-        good[done] = np.minimum(end + 1, stop[done])
-        bad[done] = -1
-        step[done] = np.maximum(length - 1, 1)   # the next first candidate: as long as this segment
-        phase[done] = _UP
+        good[done], e_good[done], tested[done] = np.minimum(end + 1, stop[done]), 0.0, False
+        bad[done], e_bad[done] = stop[done] + 1, np.inf
+        cand[done] = np.clip(end + length, good[done] + 1, stop[done])  # as long as this segment
 
 
 def merge(level: Level, keep, stuck) -> np.ndarray:
@@ -235,9 +259,11 @@ def merge(level: Level, keep, stuck) -> np.ndarray:
     return keep
 
 
-def _reduced_tracks(level: Level, keep) -> list:
+def _reduced_tracks(level: Level, keep, which=None) -> list:
+    """The tracks (those in ``which``, default all) with only their kept keys."""
     out = []
-    for j, tr in enumerate(level.tracks):
+    for j in range(len(level.tracks)) if which is None else which:
+        tr = level.tracks[j]
         lo, hi = level.offsets[j], level.offsets[j + 1]
         idx = np.flatnonzero(keep[lo:hi])
         if idx.size == hi - lo:
@@ -248,23 +274,74 @@ def _reduced_tracks(level: Level, keep) -> list:
     return out
 
 
+def _blocks(tracks, g):
+    """Slices of ``tracks`` (an index array) holding about :data:`POINTS_PER_CALL` · 4 checked samples each."""
+    per = max(1, (4 * POINTS_PER_CALL) // max(g, 1))
+    return [tracks[i:i + per] for i in range(0, len(tracks), per)]
+
+
 def _try_single_keys(level: Level, keep) -> None:
     """Tracks left with only their end keys keep just the first if holding it stays within budget."""
     counts = np.add.reduceat(keep.astype(np.intp), level.offsets[:-1]) if len(keep) else np.zeros(0, np.intp)
-    sizes = np.diff(level.offsets)
     g = len(level.grid)
-    for j in np.flatnonzero((counts == 2) & (sizes > 1)):
-        lo = level.offsets[j]
-        local = soa_from_trs(level.translation[lo:lo + 1], level.rotation[lo:lo + 1], level.scale[lo:lo + 1])
-        err = level.errors(np.repeat(local, g, axis=1), np.full(g, j), np.arange(g))
-        if np.all(err <= level.budget[j]):
-            keep[lo + 1:level.offsets[j + 1]] = False
+    k = level.keys
+    for js in _blocks(np.flatnonzero((counts == 2) & (np.diff(level.offsets) > 1)), g):
+        lo = level.offsets[js]
+        local = np.repeat(soa_from_trs(k.translation[lo], k.rotation[lo], k.scale[lo]), g, axis=1)
+        err = level.row_errors(local, js)[1].reshape(len(js), g)
+        hold = np.all(err <= level.budget[js, None], axis=1)
+        drop = np.zeros(len(keep) + 1, np.intp)  # every key after the first of a held track
+        np.add.at(drop, lo[hold] + 1, 1)
+        np.add.at(drop, level.offsets[js[hold] + 1], -1)
+        keep &= np.cumsum(drop[:-1]) == 0
 
 
-def repair(level: Level, keep, evaluate, method_name) -> list:
+def _measure(level: Level, keep, which, evaluate, method_name, err, shell) -> None:
+    """Evaluate tracks ``which`` reduced, with the real method at every checked time: their world maps
+    go into ``level.world``, their budget measure (G,) into the rows of ``err`` and their shell error into ``shell``."""
+    g = len(level.grid)
+    world3 = level.world.reshape(12, -1, g)
+    for js in _blocks(which, g):
+        t, r, s, _ = evaluate(_reduced_tracks(level, keep, js), level.grid, method=method_name)
+        local = soa_from_trs(t.reshape(-1, 3), r.reshape(-1, 4), s.reshape(-1, 3))  # (12, len(js)·G)
+        world, e, v = level.row_errors(local, js)
+        err[js], shell[js] = e.reshape(len(js), g), v.reshape(len(js), g)
+        world3[:, rows_index(level.rows[js])] = world.reshape(12, len(js), g)
+
+
+def _put_back(level: Level, keep, bad) -> np.ndarray:
+    """Keep the original keys around every (track, checked time) in ``bad`` (tracks, G); returns the tracks changed.
+
+    Around a time are the keys bracketing it; when both are kept already (a
+    method reading further keys, a spline) the nearest dropped key on each side.
+    """
+    g = len(level.grid)
+    j, at = np.nonzero(bad)
+    code = level.track_of * g + level.grid_index  # increasing: tracks in order, keys in time order
+    lo, hi = level.offsets[j], level.offsets[j + 1] - 1
+    i = np.clip(np.searchsorted(code, j * g + at, side="right") - 1, lo, hi)
+    nxt = np.minimum(i + 1, hi)
+    both = keep[i] & keep[nxt]
+    dropped = np.flatnonzero(~keep)
+    left = np.searchsorted(dropped, i[both]) - 1
+    right = np.searchsorted(dropped, nxt[both], side="right")
+    jb = j[both]
+    left_ok = left >= 0
+    left_ok[left_ok] = level.track_of[dropped[left[left_ok]]] == jb[left_ok]
+    right_ok = right < len(dropped)
+    right_ok[right_ok] = level.track_of[dropped[right[right_ok]]] == jb[right_ok]
+    put = np.concatenate([i[~both], nxt[~both], dropped[left[left_ok]], dropped[right[right_ok]]])
+    put = put[~keep[put]]
+    keep[put] = True
+    return np.unique(level.track_of[put])
+
+
+def repair(level: Level, keep, evaluate, method_name) -> tuple[list, np.ndarray]:
     """Re-evaluate the reduced level at every checked time and put keys back until within budget.
 
-    Returns the reduced tracks; their world maps are written into ``level.world``.
+    Only the tracks whose keys changed are evaluated again.  Returns the
+    reduced tracks and their shell errors (tracks, G), the displacement of
+    their own virtual vertices; their world maps are written into ``level.world``.
 
     Raises
     ------
@@ -274,35 +351,16 @@ def repair(level: Level, keep, evaluate, method_name) -> list:
         tolerance).
     """
     _try_single_keys(level, keep)
-    g = len(level.grid)
-    grid_idx = np.arange(g)
+    n, g = len(level.tracks), len(level.grid)
+    err, shell = np.empty((n, g)), np.empty((n, g))
+    changed = np.arange(n)
     while True:
-        tracks = _reduced_tracks(level, keep)
-        t, r, s, _ = evaluate(tracks, level.grid, method=method_name)
-        n = len(tracks)
-        local = soa_from_trs(t.reshape(-1, 3), r.reshape(-1, 4), s.reshape(-1, 3))  # (12, n·G)
-        track, at = np.repeat(np.arange(n), g), np.tile(grid_idx, n)
-        world = level.world_of(local, track, at)
-        err = level.errors(local, track, at, world=world).reshape(n, g)
+        _measure(level, keep, changed, evaluate, method_name, err, shell)
         bad = ~(err <= level.budget[:, None])
         if not bad.any():
-            level.world[:, (level.rows[:, None] * g + grid_idx).reshape(-1)] = world
-            return tracks
-        added = 0
-        for j in np.flatnonzero(bad.any(axis=1)):
-            lo, hi = level.offsets[j], level.offsets[j + 1]
-            times = level.times[lo:hi]
-            at = level.grid[bad[j]]
-            i = np.clip(np.searchsorted(times, at, side="right") - 1, 0, hi - lo - 1)
-            put = np.unique(np.concatenate([i, np.minimum(i + 1, hi - lo - 1)])) + lo
-            if keep[put].all():  # a method reading further keys (a spline): the nearest dropped ones
-                dropped = np.flatnonzero(~keep[lo:hi])
-                left = np.searchsorted(dropped, i) - 1
-                right = np.searchsorted(dropped, i + 1, side="right")
-                put = np.concatenate([dropped[left[left >= 0]], dropped[right[right < len(dropped)]]]) + lo
-            added += int((~keep[put]).sum())
-            keep[put] = True
-        if added == 0:
+            return _reduced_tracks(level, keep), shell
+        changed = _put_back(level, keep, bad)
+        if changed.size == 0:
             j = int(np.flatnonzero(bad.any(axis=1))[0])
             worst = int(np.argmax(np.where(bad[j], err[j], -np.inf)))
             raise KeybakeError(
