@@ -28,8 +28,9 @@ from .errors import KeybakeError
 from .hierarchy import forest, soa_compose, soa_from_affine, soa_from_trs, soa_shell_error
 from .methods import get_method
 from .model import Animation
+from .reduce_fit import refine
 from .reduce_level import Level
-from .reduce_search import repair, search
+from .reduce_search import merge, repair, search, track_errors
 from .resample import evaluate
 
 __all__ = ["reduce", "reduce_with_report", "measure_errors", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",
@@ -245,7 +246,7 @@ def _reduce_group(animation, members, f, budgets, shell, method, reference, meth
         level = Level.build([tracks[j] for j in level_members], rows, parent_row[rows], budgets[level_members],
                             grid, ref, world_maps, [below.get(int(i)) for i in rows], shell, method,
                             [offsets.get(int(i)) for i in rows])
-        keep = search(level)
+        keep = refine(level, search(level), merge, track_errors)
         reduced, err[rows] = repair(level, keep, evaluate, method_name)
         for j, tr in zip(level_members, reduced):
             out[int(j)] = tr

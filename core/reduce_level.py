@@ -51,6 +51,10 @@ class Level:
     method: object
     offset: np.ndarray = None
     has_offset: np.ndarray = None
+    #: (tracks,) bool: tracks whose kept keys carry fitted values (:mod:`keybake.reduce_fit`), not the input's
+    fitted: np.ndarray = None
+    #: the input's keys when ``keys`` holds fitted values (repair restores them where the bound fails)
+    input_keys: Keys = None
 
     # the key arrays, as the search reads them
     tracks = property(lambda self: self.keys.tracks)

@@ -25,7 +25,7 @@ from .hierarchy import soa_from_trs
 from .methods import Keys, Query
 from .reduce_level import Level, rows_index
 
-__all__ = ["search", "greedy", "merge", "repair", "POINTS_PER_CALL", "CHUNK_KEYS", "ACCEPT"]
+__all__ = ["search", "greedy", "merge", "repair", "track_errors", "POINTS_PER_CALL", "CHUNK_KEYS", "ACCEPT"]
 
 #: Candidate points evaluated per method call: temporaries of this many doubles stay in the CPU's cache
 #: (2**15 ran the search 1.5x faster than 2**18 on bench/reduce.py).
@@ -39,6 +39,8 @@ ACCEPT = 0.9
 GROW = 4.0
 #: Sampled points of the cheap first test of a whole track as one segment (the full test follows a pass).
 WHOLE_PRETEST = 33
+#: Sampled points of the cheap first test of a merge (most merges fail, and fail at a few points already).
+MERGE_PRETEST = 9
 
 
 def _pair_errors(level: Level, a, b, before=None, after=None, at_most=None) -> np.ndarray:
@@ -251,7 +253,8 @@ def merge(level: Level, keep, stuck) -> np.ndarray:
         before = np.where(rank[ci] >= 2, kept[np.maximum(ci - 2, 0)], -1)
         nxt = kept[np.minimum(ci + 2, len(kept) - 1)]
         after = np.where((ci + 2 < len(kept)) & (level.track_of[nxt] == trk), nxt, -1)
-        ok = _pair_errors(level, a, b, before, after) <= level.budget[trk]
+        ok = _pair_errors(level, a, b, before, after, at_most=MERGE_PRETEST) <= level.budget[trk]
+        ok[ok] = _pair_errors(level, a[ok], b[ok], before[ok], after[ok]) <= level.budget[trk[ok]]
         keep[c[ok]] = False
         stuck[c[~ok]] = True
         stuck[a[ok]] = False  # their segments changed: test them again
@@ -259,13 +262,34 @@ def merge(level: Level, keep, stuck) -> np.ndarray:
     return keep
 
 
+def track_errors(level: Level, keep) -> np.ndarray:
+    """Largest error (tracks,) of each track's kept segments at the original key times, as the search measures."""
+    kept = np.flatnonzero(keep)
+    out = np.zeros(len(level.tracks))
+    if kept.size < 2:
+        return out
+    trk = level.track_of[kept]
+    seg = np.flatnonzero(trk[1:] == trk[:-1])  # kept[seg] -> kept[seg + 1]
+    before = np.where((seg >= 1) & (trk[np.maximum(seg - 1, 0)] == trk[seg]), kept[np.maximum(seg - 1, 0)], -1)
+    nxt = np.minimum(seg + 2, len(kept) - 1)
+    after = np.where((seg + 2 < len(kept)) & (trk[nxt] == trk[seg]), kept[nxt], -1)
+    err = _pair_errors(level, kept[seg], kept[seg + 1], before, after)
+    np.maximum.at(out, trk[seg], err)
+    return out
+
+
 def _reduced_tracks(level: Level, keep, which=None) -> list:
-    """The tracks (those in ``which``, default all) with only their kept keys."""
+    """The tracks (those in ``which``, default all) with only their kept keys (fitted values where fitted)."""
     out = []
+    k = level.keys
     for j in range(len(level.tracks)) if which is None else which:
         tr = level.tracks[j]
         lo, hi = level.offsets[j], level.offsets[j + 1]
         idx = np.flatnonzero(keep[lo:hi])
+        if level.fitted is not None and level.fitted[j]:
+            at = idx + lo
+            out.append(tr.with_keys(tr.times[idx], k.translation[at], k.rotation[at], k.scale[at]))
+            continue
         if idx.size == hi - lo:
             out.append(tr)
             continue
@@ -310,10 +334,13 @@ def _measure(level: Level, keep, which, evaluate, method_name, err, shell) -> No
 
 
 def _put_back(level: Level, keep, bad) -> np.ndarray:
-    """Keep the original keys around every (track, checked time) in ``bad`` (tracks, G); returns the tracks changed.
+    """Mend every (track, checked time) in ``bad`` (tracks, G); returns the tracks changed.
 
-    Around a time are the keys bracketing it; when both are kept already (a
-    method reading further keys, a spline) the nearest dropped key on each side.
+    Where a key bracketing the time carries a fitted value, it gets its input
+    value back first (:func:`_restore_inputs`); elsewhere the original keys
+    around the time are kept: the keys bracketing it, or, when both are kept
+    already (a method reading further keys, a spline), the nearest dropped
+    key on each side.
     """
     g = len(level.grid)
     j, at = np.nonzero(bad)
@@ -321,6 +348,13 @@ def _put_back(level: Level, keep, bad) -> np.ndarray:
     lo, hi = level.offsets[j], level.offsets[j + 1] - 1
     i = np.clip(np.searchsorted(code, j * g + at, side="right") - 1, lo, hi)
     nxt = np.minimum(i + 1, hi)
+    # the kept keys around each time: a fitted one among them is restored instead of adding keys
+    kept = np.flatnonzero(keep)
+    ka = kept[np.clip(np.searchsorted(kept, i, side="right") - 1, 0, len(kept) - 1)]
+    kb = kept[np.clip(np.searchsorted(kept, nxt), 0, len(kept) - 1)]
+    restored = _restore_inputs(level, np.concatenate([ka, kb]))
+    mend = ~np.isin(j, restored)
+    j, i, nxt = j[mend], i[mend], nxt[mend]
     both = keep[i] & keep[nxt]
     dropped = np.flatnonzero(~keep)
     left = np.searchsorted(dropped, i[both]) - 1
@@ -333,7 +367,20 @@ def _put_back(level: Level, keep, bad) -> np.ndarray:
     put = np.concatenate([i[~both], nxt[~both], dropped[left[left_ok]], dropped[right[right_ok]]])
     put = put[~keep[put]]
     keep[put] = True
-    return np.unique(level.track_of[put])
+    return np.union1d(level.track_of[put], restored)
+
+
+def _restore_inputs(level: Level, at) -> np.ndarray:
+    """Give the keys ``at`` their input values back where they were fitted; returns the tracks changed."""
+    if level.input_keys is None:
+        return np.zeros(0, np.intp)
+    k, src = level.keys, level.input_keys
+    at = np.unique(at)
+    moved = at[np.any(k.translation[at] != src.translation[at], axis=1) | np.any(k.rotation[at] != src.rotation[at], axis=1)
+               | np.any(k.scale[at] != src.scale[at], axis=1)]
+    for name in ("translation", "rotation", "scale"):
+        getattr(k, name)[moved] = getattr(src, name)[moved]
+    return np.unique(level.track_of[moved])
 
 
 def repair(level: Level, keep, evaluate, method_name) -> tuple[list, np.ndarray]:

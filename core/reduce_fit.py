@@ -1,0 +1,105 @@
+"""Key values fitted to the input between the kept key times (for :func:`keybake.reduce`).
+
+Greedy reduction keeps a subset of the input's keys with their input
+values, so each segment's chord passes through two points of the curve and
+its whole error lies on one side.  Moving the kept keys' values off the
+curve, towards the bulge of the segments around them, spreads the error on
+both sides: the same keys then stay further inside the bound, and the
+search can reach further.  The values are a least-squares fit, per channel
+component, of the kept keys under linear interpolation between them to
+every input key — one block-tridiagonal system for all tracks of a level
+(:func:`fit_values`).  The fit is a proposal: :func:`keybake.reduce_search.repair`
+measures the result with the real method, and keys are put back with
+their input values wherever it is beyond the bound.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from .methods import Keys
+
+__all__ = ["fit_values", "refine", "fits"]
+
+
+def fit_values(keys: Keys, keep, fit_tracks) -> Keys:
+    """``keys`` with the kept keys' values of tracks ``fit_tracks`` (tracks,) bool least-squares fitted.
+
+    For each input key i of a fitted track, bracketed by kept keys ``a < b``
+    at ``u = (t_i - t_a) / (t_b - t_a)``, the fit minimises
+    ``Σ_i |(1 - u) v_a + u v_b - y_i|²`` over the kept values ``v`` of
+    translation, rotation (components, renormalised after; the track's
+    rotations are sign-continuous) and scale, each component on its own.
+    Tracks with fewer than two kept keys keep their values.
+
+    Returns
+    -------
+    Keys
+        The same arrays, the fitted tracks' kept rows replaced.
+    """
+    track_of = np.repeat(np.arange(len(keys.offsets) - 1), np.diff(keys.offsets))
+    kept = np.flatnonzero(keep)
+    per_track = np.bincount(track_of[kept], minlength=len(keys.offsets) - 1)
+    fit = fit_tracks & (per_track >= 2)
+    kept = kept[fit[track_of[kept]]]
+    if kept.size == 0:
+        return keys
+    samples = np.flatnonzero(fit[track_of])
+    # bracket every sample by the kept keys of its own track: s is the position in ``kept`` of key a
+    s = np.searchsorted(kept, samples, side="right") - 1
+    last = np.searchsorted(kept, keys.offsets[1:][track_of[samples]] - 1)  # position of the track's last kept key
+    s = np.minimum(s, last - 1)
+    ta, tb = keys.times[kept[s]], keys.times[kept[s + 1]]
+    u = (keys.times[samples] - ta) / (tb - ta)
+    y = np.concatenate([keys.translation[samples], keys.rotation[samples], keys.scale[samples]], axis=1)
+    v = _solve(s, u, y, len(kept))
+    translation, rotation, scale = keys.translation.copy(), keys.rotation.copy(), keys.scale.copy()
+    translation[kept], scale[kept] = v[:, :3], v[:, 7:]
+    rotation[kept] = v[:, 3:7] / np.linalg.norm(v[:, 3:7], axis=1, keepdims=True)
+    return Keys(keys.times, translation, rotation, scale, keys.euler, keys.order, keys.offsets, keys.tracks)
+
+
+def _solve(s, u, y, m) -> np.ndarray:
+    """Least-squares values (m, w) of the kept keys: one tridiagonal system (zero between tracks).
+
+    Every kept key is a sample of its own (u = 0, or u = 1 for a track's
+    last), so the diagonal is at least 1: the system is regular.
+    """
+    diag = np.bincount(s, (1 - u) ** 2, minlength=m) + np.bincount(s + 1, u * u, minlength=m)
+    off = np.bincount(s, u * (1 - u), minlength=m)[:-1]
+    rhs = np.empty((m, y.shape[1]))
+    for c in range(y.shape[1]):  # bincount per column: np.add.at is several times slower
+        rhs[:, c] = np.bincount(s, (1 - u) * y[:, c], minlength=m) + np.bincount(s + 1, u * y[:, c], minlength=m)
+    bands = np.zeros((3, m))
+    bands[0, 1:], bands[1], bands[2, :-1] = off, diag, off
+    return solve_banded((1, 1), bands, rhs)
+
+
+#: A track whose kept input values are within this share of its budget is exact already: it is not fitted.
+EXACT = 1e-6
+
+
+def fits(method, track) -> bool:
+    """Whether ``track``'s kept values may be fitted under ``method``: the fit models the value between two
+    keys as linear, which is the methods of continuity 0 (slerp, nlerp, screw; their result is measured
+    anyway); not a method reading Euler angles, nor a track with authored ones (they would disagree)."""
+    return method.continuity == 0 and not method.needs_euler and track.euler is None
+
+
+def refine(level, keep, merge, track_errors) -> np.ndarray:
+    """Fit the kept values (:func:`fit_values`) of every track but those its input values fit already
+    (``track_errors`` within :data:`EXACT` of the budget, measured with the method: a constant or
+    linear track stays bit for bit), drop the kept keys the fitted neighbours make redundant (``merge``,
+    one pass), fit again.  ``level`` then holds the fitted keys (``fitted``, ``input_keys``); where a
+    fitted value breaks the bound, :func:`keybake.reduce_search.repair` gives it its input value back.
+    Returns the keys kept."""
+    fit = np.array([fits(level.method, t) for t in level.tracks], dtype=bool)
+    if fit.any():
+        fit &= track_errors(level, keep) > EXACT * level.budget
+    if not fit.any():
+        return keep
+    level.input_keys, level.fitted = level.keys, fit
+    level.keys = fit_values(level.input_keys, keep, fit)
+    keep = merge(level, keep, stuck=~fit[level.track_of])
+    level.keys = fit_values(level.input_keys, keep, fit)
+    return keep
