@@ -1,7 +1,7 @@
 """``keybake reduce``: read -> :func:`keybake.reduce.reduce_with_report` -> write (sparse) and report."""
 from __future__ import annotations
 
-import json
+import time
 
 import click
 
@@ -9,15 +9,18 @@ import keybake
 from keybake.formats import format_for
 from keybake.methods import METHODS
 from keybake.reduce import REDUCE_DEFAULTS, SPACES, reduce_with_report
+from keybake.report import RunReport
 
 from .options import FormatCommand, common_options, dry_run_option, input_options, method_option, output_options
+from .reporting import check_report, emit_report
 from .session import session
 
 #: The method that plays a source file as the file itself does (registered by the fidelity work).
 SOURCE_METHOD = "source"
 
-report_option = click.option("--report", metavar="FILE|-", help="Write per-track figures (keys in/out, measured "
-                             "max error) as JSON to FILE, or '-' for stdout.")
+report_option = click.option("--report", metavar="FILE|-", help="Write the JSON run report (inputs, outputs, keys "
+                             "in/out, warnings, timings) with per-track figures (keys in/out, measured max error) "
+                             "to FILE, or '-' for stdout.")
 
 
 def reduce_options(f):
@@ -66,19 +69,18 @@ def save_sparse(s, animation, path, output_format, dense=False, force=False) -> 
     keybake.save(animation, path, format=output_format, force=force, **options)
 
 
-def write_report(path, reduction, *, source: str, output: str | None = None, dry_run: bool = False) -> None:
-    doc = {"input": source, "output": output, "dryRun": dry_run, **reduction.as_dict()}
-    text = json.dumps(doc, indent=2) + "\n"
-    if path == "-":
-        click.echo(text, nl=False)
-        return
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write(text)
-
-
-def check_report(report, output) -> None:
-    if report == "-" and output == "-":
-        raise click.UsageError("--report - and -o - would both write to stdout; expected a file for one of them")
+def reduce_report(reduction, *, source: str, output: str, dry_run: bool, warnings=(), seconds=None) -> RunReport:
+    """The shared run report (:class:`keybake.report.RunReport`) with reduce's own figures added:
+    ``tolerance``, ``shell``, ``method``, ``space``, ``reference``, ``checkedTimes``, ``maxError`` and
+    ``reducedTracks`` (per track: label, keys in/out, budget, measured max error and its time)."""
+    figures = reduction.as_dict()
+    per_track = figures.pop("tracks")
+    report = RunReport("reduce", dry_run=dry_run).set(
+        inputs=[source], outputs=[output], tracks=len(per_track), warnings=list(warnings), **figures,
+        reducedTracks=per_track)
+    if seconds is not None:
+        report.data["timings"]["reduceSeconds"] = round(seconds, 6)
+    return report
 
 
 @click.command("reduce", cls=FormatCommand, roles=("input", "output"))
@@ -105,14 +107,16 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        check_report(report, output)
+        check_report(report, [output])
         s.check_output(output, output_format=output_format, inputs=[input_path], force=force)  # before reading
         anim = s.load(input_path, input_format=input_format, select=select)
+        started = time.process_time()
         rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,
                                  reference=reference_for(anim, reference))
+        seconds = time.process_time() - started
         if not dry_run:  # the report still says what would be written
             save_sparse(s, rep.animation, output, output_format, dense, force=force)
-        if report:
-            write_report(report, rep, source=input_path, output=output, dry_run=dry_run)
+        emit_report(reduce_report(rep, source=input_path, output=output, dry_run=dry_run, warnings=s.warnings,
+                                  seconds=seconds) if report else None, report)
         s.progress(f"keybake: reduced {input_path} -> {output}: {rep.keys_in} -> {rep.keys_out} keys, "
                    f"max error {rep.max_error:.6g}")

@@ -152,11 +152,9 @@ def _offsets(animation: Animation, members, grid, world: bool) -> dict:
     stage root) that are not tracks themselves, as OpenUSD composes them (:mod:`keybake.world`)."""
     if not world:
         return {}
-    from . import world as _  # noqa: F401  (the module, not the function exported as keybake.world)
-    import sys
+    from .world import usd_chain, usd_stage
 
-    world_module = sys.modules["keybake.world"]
-    stage = world_module._usd_source(animation)
+    stage = usd_stage(animation)
     if stage is None:
         return {}
     names = {t.name for t in animation.tracks if t.joint is None}
@@ -165,7 +163,7 @@ def _offsets(animation: Animation, members, grid, world: bool) -> dict:
         track = animation.tracks[j]
         if track.joint is not None:
             continue  # joint space
-        _, chain = world_module._usd_chain(stage, track.name, names, grid)
+        _, chain = usd_chain(stage, track.name, names, grid)
         if not np.allclose(chain, np.eye(4), rtol=0, atol=0):
             out[i] = np.ascontiguousarray(chain[:, :3, :])
     return out

@@ -95,7 +95,7 @@ def refine(level, keep, merge, track_errors) -> np.ndarray:
     Returns the keys kept."""
     fit = np.array([fits(level.method, t) for t in level.tracks], dtype=bool)
     if fit.any():
-        fit &= track_errors(level, keep) > EXACT * level.budget
+        fit &= track_errors(level, keep, at_most=9) > EXACT * level.budget  # a look is enough to tell
     if not fit.any():
         return keep
     level.input_keys, level.fitted = level.keys, fit

@@ -262,8 +262,9 @@ def merge(level: Level, keep, stuck) -> np.ndarray:
     return keep
 
 
-def track_errors(level: Level, keep) -> np.ndarray:
-    """Largest error (tracks,) of each track's kept segments at the original key times, as the search measures."""
+def track_errors(level: Level, keep, at_most=None) -> np.ndarray:
+    """Largest error (tracks,) of each track's kept segments at the original key times (``at_most`` of them
+    per segment, evenly spread: a cheaper look), as the search measures."""
     kept = np.flatnonzero(keep)
     out = np.zeros(len(level.tracks))
     if kept.size < 2:
@@ -273,7 +274,7 @@ def track_errors(level: Level, keep) -> np.ndarray:
     before = np.where((seg >= 1) & (trk[np.maximum(seg - 1, 0)] == trk[seg]), kept[np.maximum(seg - 1, 0)], -1)
     nxt = np.minimum(seg + 2, len(kept) - 1)
     after = np.where((seg + 2 < len(kept)) & (trk[nxt] == trk[seg]), kept[nxt], -1)
-    err = _pair_errors(level, kept[seg], kept[seg + 1], before, after)
+    err = _pair_errors(level, kept[seg], kept[seg + 1], before, after, at_most=at_most)
     np.maximum.at(out, trk[seg], err)
     return out
 

@@ -33,13 +33,22 @@ from .matrix import matrix_from_trs, trs_from_matrix
 from .model import SPACES, Animation, Track
 from .resample import resample
 
-__all__ = ["world", "world_matrices", "check_world_output", "SPACES"]
+__all__ = ["world", "world_matrices", "check_world_output", "usd_stage", "usd_chain", "SPACES"]
 
 #: ``--space`` choices.
 _USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 
 
-def _usd_source(animation: Animation):
+def usd_stage(animation: Animation):
+    """The composed USD stage ``animation`` was read from, or None.
+
+    None when the source is not a USD file on disk (JSON, glTF, stdin):
+    then only the tracks' ``parent`` links are known.
+
+    Returns
+    -------
+    pxr.Usd.Stage or None
+    """
     src = animation.source_path
     if src and os.path.splitext(str(src))[1].lower() in _USD_EXTENSIONS and os.path.exists(src):
         from .formats.usd.diagnostics import open_stage
@@ -48,8 +57,29 @@ def _usd_source(animation: Animation):
     return None
 
 
-def _usd_chain(stage, path: str, names: set, times):
-    """(anchor track name or None, C (S, 4, 4)) for the prim at ``path``; see the module docstring."""
+def usd_chain(stage, path: str, names: set, times):
+    """What lies between the prim at ``path`` and its nearest ancestor that is a track.
+
+    Parameters
+    ----------
+    stage : pxr.Usd.Stage
+    path : str
+        The track's prim path.
+    names : set of str
+        The prim paths that are tracks (the walk stops at the first one).
+    times : ndarray, shape (S,)
+        Time codes.
+
+    Returns
+    -------
+    anchor : str or None
+        The ancestor track's prim path; None when the walk reached the root
+        or a ``!resetXformStack!``.
+    chain : ndarray, shape (S, 4, 4)
+        The prims in between composed as OpenUSD composes them
+        (column-vector, ``world = world(anchor) · chain · local``); the
+        identity when there are none.
+    """
     from pxr import Usd, UsdGeom
 
     prim = stage.GetPrimAtPath(path)
@@ -96,7 +126,7 @@ def world_matrices(animation: Animation) -> np.ndarray:
         if t.times.shape != times.shape or np.any(t.times != times):
             raise KeybakeError("expected every track sampled at the same times (resample first), got different ones",
                                track=t.label)
-    stage = _usd_source(animation)
+    stage = usd_stage(animation)
     if stage is None and any(str(t.source).startswith("usd:") for t in tracks):
         warn("the USD source file is not known (stdin?): world transforms compose the parent tracks only, "
              "not the static ancestors between them")
@@ -110,7 +140,7 @@ def world_matrices(animation: Animation) -> np.ndarray:
         if track.joint is not None:
             out[j] = local[j]
         elif stage is not None:
-            anchor, chain = _usd_chain(stage, track.name, set(index), times)
+            anchor, chain = usd_chain(stage, track.name, set(index), times)
             out[j] = (_world_of(anchor) @ chain if anchor is not None else chain) @ local[j]
         else:
             out[j] = local[j] if track.parent is None else _world_of(track.parent) @ local[j]

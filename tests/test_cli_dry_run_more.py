@@ -41,4 +41,8 @@ def test_reduce_dry_run_writes_nothing(tmp_path):
     assert r.exit_code == 0, r.output
     assert not out.exists()
     doc = json.loads(r.stdout)
-    assert doc["dryRun"] is True and doc["output"] == str(out)
+    assert doc["dryRun"] is True and doc["outputs"] == [str(out)]
+    # the shared run report, with reduce's own figures
+    assert doc["command"] == "reduce" and doc["inputs"] == [ARM] and doc["ok"] is True
+    assert doc["tracks"] == len(doc["reducedTracks"]) and doc["keysIn"] == sum(t["keysIn"] for t in doc["reducedTracks"])
+    assert "reduceSeconds" in doc["timings"] and "totalSeconds" in doc["timings"]

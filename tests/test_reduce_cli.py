@@ -47,7 +47,7 @@ def test_reduce_writes_a_smaller_file_within_the_tolerance_and_reports_the_figur
     reduced = keybake.load(str(out))
     errors = oracle_errors(anim, reduced, 3.0, "slerp")  # default shell: 3 cm at 0.01 m per unit
     assert max(errors.values()) <= 0.05
-    by_label = {t["label"]: t for t in report["tracks"]}
+    by_label = {t["label"]: t for t in report["reducedTracks"]}
     for tr in doc["tracks"]:
         row = by_label[tr["name"]]
         assert row["keysOut"] == len(tr["times"]) < row["keysIn"] == 121
@@ -67,7 +67,7 @@ def test_report_to_stdout_and_dense_output_on_request(tmp_path):
     r = run("reduce", str(src), "-o", str(out), "--tolerance", "0.05", "--report", "-", "--dense")
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
-    assert report["input"] == str(src) and report["keysIn"] == 363
+    assert report["inputs"] == [str(src)] and report["outputs"] == [str(out)] and report["keysIn"] == 363
     arm = next(t for t in json.loads(out.read_text())["tracks"] if t["name"] == "/root/arm")
     assert len(arm["translation"]) == len(arm["times"])  # dense: one row per key
 
