@@ -213,36 +213,62 @@ def case_anchors(size):
     return rows
 
 
-def case_gltf_transform_cli(size, binary):
-    """The real ``gltf-transform resample`` (node) on the keyed humanoids written as .glb by keybake."""
+def _anchor_tool(name, binary=None):
+    """The npm tool ``name``: ``binary`` if given, else installed on first use as bench/gltf_anchors.py does."""
+    if binary:
+        return binary
+    from gltf_anchors import tool
+
+    return tool(name)
+
+
+#: The anchors run on the humanoids as .glb, each at its own default settings (``-kn`` keeps gltfpack from
+#: merging named nodes away, so tracks can be matched by name).
+CLI_ANCHORS = {
+    "gltf-transform": lambda exe, src, out: [exe, "resample", src, out],
+    "gltfpack": lambda exe, src, out: [exe, "-i", src, "-o", out, "-kn"],
+}
+
+
+def case_cli_anchor(size, name, binary=None):
+    """The real ``gltf-transform resample`` or ``gltfpack`` (node) on the keyed humanoids written as .glb by keybake.
+
+    Its samples are the output's sampler input counts; its error is measured
+    as keybake's (shell 0.03 m, slerp, the input's key times and midpoints);
+    keybake then reduces at exactly that error.
+    """
     import subprocess
     import tempfile
 
     import pygltflib
 
+    exe = _anchor_tool(name, binary)
     rows = []
     with tempfile.TemporaryDirectory(prefix="keybake-bench-") as tmp:
         for label, noise in (("keyed humanoids", 0.0), ("keyed humanoids + 0.002 rad noise", 0.002)):
             src, out = os.path.join(tmp, "in.glb"), os.path.join(tmp, "out.glb")
             keybake.save(anchors_data(np.random.default_rng(12), size["frames"], noise=noise), src)
             t0 = time.perf_counter()
-            subprocess.run([binary, "resample", src, out], check=True, capture_output=True)
-            gt_time = time.perf_counter() - t0
+            subprocess.run(CLI_ANCHORS[name](exe, src, out), check=True, capture_output=True)
+            tool_time = time.perf_counter() - t0
             anim = keybake.load(src)  # glTF is in metres: the shell is 3 cm = 0.03
             by_label = {t.label: t for t in keybake.load(out).tracks}
-            gt = anim.replace(tracks=tuple(by_label[t.label] for t in anim.tracks))
+            missing = [t.label for t in anim.tracks if t.label not in by_label]
+            # a track the tool dropped (constant, or merged away) plays its rest pose: the input's first key
+            theirs = anim.replace(tracks=tuple(by_label.get(t.label, t.with_keys(t.times[:1], t.translation[:1],
+                                  t.rotation[:1], t.scale[:1])) for t in anim.tracks))
             doc = pygltflib.GLTF2().load(out)
-            gt_samples = sum(doc.accessors[smp.input].count for a in doc.animations for smp in a.samplers)
-            gt_err = max(e for e, _ in measure_errors(anim, gt, shell=0.03))
-            t0 = time.perf_counter()
-            rep = reduce_with_report(anim, tolerance=gt_err, shell=0.03)
-            kb_time = time.perf_counter() - t0
+            tool_samples = sum(doc.accessors[smp.input].count for a in doc.animations for smp in a.samplers)
+            tool_err = max(e for e, _ in measure_errors(anim, theirs, shell=0.03))
+            t0 = time.process_time()
+            rep = reduce_with_report(anim, tolerance=tool_err, shell=0.03)
+            kb_time = time.process_time() - t0
             kb_samples = stored_samples(rep.animation)
-            rows.append(dict(case=f"{label} (.glb, real gltf-transform)", gltf_transform_samples=gt_samples,
-                             gltf_transform_max_error_m=gt_err, gltf_transform_seconds=gt_time,
-                             keybake_samples=kb_samples, keybake_max_error_m=rep.max_error, keybake_seconds=kb_time,
-                             ratio=kb_samples / gt_samples, target_ratio=0.7,
-                             ok=kb_samples <= 0.7 * gt_samples and rep.max_error <= gt_err))
+            rows.append({"case": f"{label} (.glb, real {name})", "tool": name, "tool_samples": tool_samples,
+                         "tool_max_error_m": tool_err, "tool_seconds_wall": tool_time, "tracks_dropped": len(missing),
+                         "keybake_samples": kb_samples, "keybake_max_error_m": rep.max_error,
+                         "keybake_cpu_seconds": kb_time, "ratio": kb_samples / tool_samples, "target_ratio": 0.7,
+                         "ok": kb_samples <= 0.7 * tool_samples and rep.max_error <= tool_err})
     return rows
 
 
@@ -279,16 +305,20 @@ def case_speed(size):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", choices=sorted(SIZES), default="full")
-    p.add_argument("--only", default="anchors,speed")
+    p.add_argument("--only", default="anchors,gltf-transform,gltfpack,speed",
+                   help="comma-separated cases: anchors, gltf-transform, gltfpack, speed")
     p.add_argument("--json", help="write the results here")
-    p.add_argument("--gltf-transform", metavar="BIN", help="also run this gltf-transform executable "
-                   "(npm install @gltf-transform/cli) on the humanoids as .glb (case gltf-transform)")
+    p.add_argument("--gltf-transform", metavar="BIN", help="the gltf-transform executable for case gltf-transform "
+                   "(default: npm @gltf-transform/cli, installed on first use as bench/gltf_anchors.py does)")
+    p.add_argument("--gltfpack", metavar="BIN", help="the gltfpack executable for case gltfpack (default: npm "
+                   "gltfpack, installed on first use)")
     args = p.parse_args(argv)
     size = SIZES[args.size]
     results = {}
     cases = {"anchors": case_anchors, "speed": case_speed,
-             "gltf-transform": lambda size: case_gltf_transform_cli(size, args.gltf_transform)}
-    names = args.only.split(",") + (["gltf-transform"] if args.gltf_transform else [])
+             "gltf-transform": lambda size: case_cli_anchor(size, "gltf-transform", args.gltf_transform),
+             "gltfpack": lambda size: case_cli_anchor(size, "gltfpack", args.gltfpack)}
+    names = args.only.split(",")
     for name in dict.fromkeys(names):
         results[name] = cases[name](size)
         for row in results[name]:
