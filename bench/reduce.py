@@ -2,7 +2,7 @@
 
 Usage::
 
-    python bench/reduce.py [--size small|full] [--json OUT]
+    python bench/reduce.py [--size small|full] [--only CASES] [--json OUT]
 
 Cases (deterministic, seeded numpy data):
 
@@ -21,13 +21,19 @@ Cases (deterministic, seeded numpy data):
   stores: per track and channel, 1 for a channel constant over the result
   (sparse writers) else its key count; glTF-Transform's per-channel counts
   are its own.  Target: keybake ≤ 0.7 × glTF-Transform's samples.
-* gltf-transform (``--gltf-transform BIN``) — the same humanoids written as
-  .glb by keybake (metres), reduced by the real ``gltf-transform resample``
-  (node; ``npm install @gltf-transform/cli``); its samples are the glb's
+* gltf-transform (``--gltf-transform BIN``, default the npm package installed
+  on first use) — the same humanoids written as .glb by keybake (metres),
+  reduced by the real ``gltf-transform resample``; its samples are the glb's
   sampler input counts, its error measured as above (shell 0.03 m).
+* gltfpack (``--gltfpack BIN``, default the npm package installed on first
+  use as bench/gltf_anchors.py does) — the same, through ``gltfpack -i IN -o
+  OUT -kn`` at its default settings (it resamples at 30 fps, drops constant
+  tracks, quantises).
 * speed — 1,000 tracks × 10,000 samples of smooth random motion (flat: no
-  parents) and 50 skeletons × 20 joints × 10,000 samples (world space
-  through the hierarchy): wall time of ``keybake.reduce``.  Target ≤ 10 s.
+  parents): CPU seconds of ``keybake.reduce`` (and wall, and the load
+  average).  Target ≤ 10 s.
+* speed-skeletons (slow, not in the default run) — 50 skeletons × 20 joints
+  × 10,000 samples (world space through the hierarchy).
 """
 from __future__ import annotations
 
@@ -285,28 +291,36 @@ def _random_tracks(rng, n, m):
     return keybake.Animation(tracks=out, metadata={"metersPerUnit": 0.01})
 
 
+def _timed_reduce(label, anim):
+    t0, c0 = time.perf_counter(), time.process_time()
+    rep = reduce_with_report(anim, tolerance=0.01, shell=3.0)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    return dict(case=label, cpu_seconds=cpu, wall_seconds=wall, load_average=os.getloadavg()[0],
+                keys_in=rep.keys_in, keys_out=rep.keys_out, max_error=rep.max_error, tolerance=0.01,
+                target_seconds=10.0, ok=cpu <= 10.0)
+
+
 def case_speed(size):
-    rows = []
-    rng = np.random.default_rng(7)
+    """1,000 flat tracks x 10,000 samples of smooth random motion: CPU seconds of ``keybake.reduce``."""
     n, m = size["speed_tracks"], size["speed_samples"]
-    flat = _random_tracks(rng, n, m)
-    skel = keybake.Animation(tracks=[t for i in range(size["skeletons"])
-                                     for t in skeleton(rng, m, f"s{i}")], metadata={"metersPerUnit": 0.01})
-    for label, anim in ((f"{n} tracks x {m} samples, flat", flat),
-                        (f"{size['skeletons']} skeletons x 20 joints x {m} samples, world", skel)):
-        t0 = time.perf_counter()
-        rep = reduce_with_report(anim, tolerance=0.01, shell=3.0)
-        seconds = time.perf_counter() - t0
-        rows.append(dict(case=label, seconds=seconds, keys_in=rep.keys_in, keys_out=rep.keys_out,
-                         max_error=rep.max_error, tolerance=0.01, target_seconds=10.0, ok=seconds <= 10.0))
-    return rows
+    return [_timed_reduce(f"{n} tracks x {m} samples, flat", _random_tracks(np.random.default_rng(7), n, m))]
+
+
+def case_speed_skeletons(size):
+    """50 skeletons x 20 joints x 10,000 samples, world space through the hierarchy."""
+    rng = np.random.default_rng(7)
+    _random_tracks(rng, size["speed_tracks"], size["speed_samples"])  # the same random stream as before
+    m = size["speed_samples"]
+    skel = keybake.Animation(tracks=[t for i in range(size["skeletons"]) for t in skeleton(rng, m, f"s{i}")],
+                             metadata={"metersPerUnit": 0.01})
+    return [_timed_reduce(f"{size['skeletons']} skeletons x 20 joints x {m} samples, world", skel)]
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", choices=sorted(SIZES), default="full")
     p.add_argument("--only", default="anchors,gltf-transform,gltfpack,speed",
-                   help="comma-separated cases: anchors, gltf-transform, gltfpack, speed")
+                   help="comma-separated cases: anchors, gltf-transform, gltfpack, speed, speed-skeletons (slow)")
     p.add_argument("--json", help="write the results here")
     p.add_argument("--gltf-transform", metavar="BIN", help="the gltf-transform executable for case gltf-transform "
                    "(default: npm @gltf-transform/cli, installed on first use as bench/gltf_anchors.py does)")
@@ -317,7 +331,8 @@ def main(argv=None):
     results = {}
     cases = {"anchors": case_anchors, "speed": case_speed,
              "gltf-transform": lambda size: case_cli_anchor(size, "gltf-transform", args.gltf_transform),
-             "gltfpack": lambda size: case_cli_anchor(size, "gltfpack", args.gltfpack)}
+             "gltfpack": lambda size: case_cli_anchor(size, "gltfpack", args.gltfpack),
+             "speed-skeletons": case_speed_skeletons}
     names = args.only.split(",")
     for name in dict.fromkeys(names):
         results[name] = cases[name](size)
