@@ -130,3 +130,26 @@ def test_usd_tracks_without_their_file_warn_that_static_ancestors_are_unknown():
     anim = keybake.load(WORLD).replace(source_path=None)
     with pytest.warns(keybake.KeybakeWarning, match="static ancestors"):
         world_matrices(keybake.resample(anim, fps=24))
+
+
+def test_usd_chain_is_what_openusd_composes_between_a_track_and_its_anchor():
+    """usd_chain, the public helper reduce and world share: world(prim) = world(anchor) · chain · local(prim),
+    every factor from OpenUSD (XformCache, GetLocalTransformation); no anchor means the stage root or a reset."""
+    from keybake.world import usd_chain, usd_stage
+
+    anim = keybake.load(WORLD)
+    stage = usd_stage(anim)
+    assert stage is not None and usd_stage(anim.replace(source_path=None)) is None
+    names = {t.name for t in anim.tracks if t.joint is None}
+    times = np.array([0.0, 5.5, 12.0, 23.0])
+    anchored = 0
+    for name in sorted(names):
+        anchor, chain = usd_chain(stage, name, names, times)
+        assert chain.shape == (len(times), 4, 4)
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath(name))
+        local = np.array([np.array(xf.GetLocalTransformation(Usd.TimeCode(t))).T for t in times])
+        above = np.eye(4) if anchor is None else usd_world(WORLD, anchor, times)
+        anchored += anchor is not None
+        np.testing.assert_allclose(above @ chain @ local, usd_world(WORLD, name, times), atol=TOL, rtol=0,
+                                   err_msg=name)
+    assert anchored  # the fixture has tracks under other tracks
