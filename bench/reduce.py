@@ -204,16 +204,16 @@ def case_anchors(size):
         gt, gt_samples = gltf_transform_like(anim)
         gt_time = time.perf_counter() - t0
         gt_err = max(e for e, _ in measure_errors(anim, gt, shell=shell))
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         rep = reduce_with_report(anim, tolerance=gt_err, shell=shell)
-        kb_time = time.perf_counter() - t0
+        kb_time = time.process_time() - t0
         kb_samples = stored_samples(rep.animation)
         rows.append(dict(
             case=label, tracks=len(anim.tracks), keys_in=sum(t.key_count for t in anim.tracks),
             input_samples=stored_samples(anim), gltf_transform_samples=gt_samples,
             gltf_transform_key_times=sum(t.key_count for t in gt.tracks), gltf_transform_max_error=gt_err,
             gltf_transform_seconds=gt_time, keybake_tolerance=gt_err, keybake_samples=kb_samples,
-            keybake_key_times=rep.keys_out, keybake_max_error=rep.max_error, keybake_seconds=kb_time,
+            keybake_key_times=rep.keys_out, keybake_max_error=rep.max_error, keybake_cpu_seconds=kb_time,
             ratio=kb_samples / gt_samples, target_ratio=0.7, ok=kb_samples <= 0.7 * gt_samples and rep.max_error <= gt_err,
         ))
     return rows

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import solve_banded
+from scipy.sparse import csr_matrix
 
 from .methods import Keys
 
@@ -62,17 +63,22 @@ def fit_values(keys: Keys, keep, fit_tracks) -> Keys:
 def _solve(s, u, y, m) -> np.ndarray:
     """Least-squares values (m, w) of the kept keys: one tridiagonal system (zero between tracks).
 
+    The design matrix has two entries per sample, ``1 - u`` at key a and
+    ``u`` at key b (sparse; its transpose times ``y`` is the right-hand side).
     Every kept key is a sample of its own (u = 0, or u = 1 for a track's
     last), so the diagonal is at least 1: the system is regular.
     """
-    diag = np.bincount(s, (1 - u) ** 2, minlength=m) + np.bincount(s + 1, u * u, minlength=m)
-    off = np.bincount(s, u * (1 - u), minlength=m)[:-1]
-    rhs = np.empty((m, y.shape[1]))
-    for c in range(y.shape[1]):  # bincount per column: np.add.at is several times slower
-        rhs[:, c] = np.bincount(s, (1 - u) * y[:, c], minlength=m) + np.bincount(s + 1, u * y[:, c], minlength=m)
+    n, v = len(u), 1.0 - u
+    diag = np.bincount(s, v * v, minlength=m) + np.bincount(s + 1, u * u, minlength=m)
+    off = np.bincount(s, u * v, minlength=m)[:-1]
+    cols = np.empty(2 * n, np.intp)
+    cols[0::2], cols[1::2] = s, s + 1
+    data = np.empty(2 * n)
+    data[0::2], data[1::2] = v, u
+    design = csr_matrix((data, cols, np.arange(0, 2 * n + 1, 2)), shape=(n, m))
     bands = np.zeros((3, m))
     bands[0, 1:], bands[1], bands[2, :-1] = off, diag, off
-    return solve_banded((1, 1), bands, rhs)
+    return solve_banded((1, 1), bands, design.T @ y)
 
 
 #: A track whose kept input values are within this share of its budget is exact already: it is not fitted.
@@ -100,6 +106,12 @@ def refine(level, keep, merge, track_errors) -> np.ndarray:
         return keep
     level.input_keys, level.fitted = level.keys, fit
     level.keys = fit_values(level.input_keys, keep, fit)
-    keep = merge(level, keep, stuck=~fit[level.track_of])
-    level.keys = fit_values(level.input_keys, keep, fit)
-    return keep
+    merged = merge(level, keep, stuck=~fit[level.track_of])
+    changed = np.zeros(len(fit), bool)
+    changed[np.unique(level.track_of[merged != keep])] = True
+    if changed.any():  # fit again only the tracks the merge changed
+        refit = fit_values(level.input_keys, merged, changed)
+        rows = changed[level.track_of]
+        for name in ("translation", "rotation", "scale"):
+            getattr(level.keys, name)[rows] = getattr(refit, name)[rows]
+    return merged
