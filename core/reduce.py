@@ -30,7 +30,8 @@ from .methods import get_method
 from .model import Animation
 from .reduce_fit import refine
 from .reduce_level import Level
-from .reduce_search import merge, repair, search, track_errors
+from .reduce_repair import repair
+from .reduce_search import merge, search, track_errors
 from .resample import evaluate
 
 __all__ = ["reduce", "reduce_with_report", "measure_errors", "Reduction", "TrackReduction", "REDUCE_DEFAULTS",

@@ -8,7 +8,7 @@ both sides: the same keys then stay further inside the bound, and the
 search can reach further.  The values are a least-squares fit, per channel
 component, of the kept keys under linear interpolation between them to
 every input key — one block-tridiagonal system for all tracks of a level
-(:func:`fit_values`).  The fit is a proposal: :func:`keybake.reduce_search.repair`
+(:func:`fit_values`).  The fit is a proposal: :func:`keybake.reduce_repair.repair`
 measures the result with the real method, and keys are put back with
 their input values wherever it is beyond the bound.
 """
@@ -97,7 +97,7 @@ def refine(level, keep, merge, track_errors) -> np.ndarray:
     (``track_errors`` within :data:`EXACT` of the budget, measured with the method: a constant or
     linear track stays bit for bit), drop the kept keys the fitted neighbours make redundant (``merge``,
     one pass), fit again.  ``level`` then holds the fitted keys (``fitted``, ``input_keys``); where a
-    fitted value breaks the bound, :func:`keybake.reduce_search.repair` gives it its input value back.
+    fitted value breaks the bound, :func:`keybake.reduce_repair.repair` gives it its input value back.
     Returns the keys kept."""
     fit = np.array([fits(level.method, t) for t in level.tracks], dtype=bool)
     if fit.any():
