@@ -32,7 +32,8 @@ import orjson
 
 from ...errors import KeybakeError
 
-__all__ = ["format_doubles", "time_samples", "default_value", "PRECISION_DTYPES"]
+__all__ = ["format_doubles", "time_samples", "time_samples_bytes", "default_value", "default_value_bytes",
+           "declaration", "rounded", "PRECISION_DTYPES"]
 
 _OPT = orjson.OPT_SERIALIZE_NUMPY
 _PREFIX_CACHE: dict = {}
@@ -43,14 +44,20 @@ PRECISION_DTYPES = {"double": np.float64, "float": np.float32, "half": np.float1
 _HALF_MAX = float(np.finfo(np.float16).max)
 
 
-def _rounded(values, precision: str) -> np.ndarray:
-    """``values`` rounded to ``precision``, as an array orjson can format; refuses non-finite values."""
+def rounded(values, precision: str, *, native: bool = False) -> np.ndarray:
+    """``values`` rounded to ``precision``; refuses non-finite values.
+
+    The array is float64 for ``half`` (what orjson can format) unless
+    ``native``, which keeps the float16 (what ``Vt.HalfArray`` takes).
+    """
     if precision == "half":
         a = np.ascontiguousarray(values, dtype=np.float64)
         if a.size and np.max(np.abs(a), initial=0.0) > _HALF_MAX:  # NaN passes here, refused below
             raise KeybakeError(f"expected values a half can hold (|x| <= {_HALF_MAX:g}), "
                                f"got {np.max(np.abs(a)):g}")
-        a = a.astype(np.float16).astype(np.float64)
+        a = a.astype(np.float16)
+        if not native:
+            a = a.astype(np.float64)
     else:
         a = np.ascontiguousarray(values, dtype=PRECISION_DTYPES[precision])
     if a.size and not np.isfinite(a).all():
@@ -60,7 +67,7 @@ def _rounded(values, precision: str) -> np.ndarray:
 
 def format_doubles(values) -> list:
     """Shortest round-trip text (bytes) of each float64 in ``values`` (any shape), flattened."""
-    a = _rounded(values, "double").reshape(-1)
+    a = rounded(values, "double").reshape(-1)
     if a.size == 0:
         return []
     return orjson.dumps(a, option=_OPT)[1:-1].split(b",")
@@ -103,7 +110,7 @@ def _cells(values: np.ndarray, array: bool) -> tuple:
     return cells, (b"[(" if array else b"(("), (b")]" if array else b"))")
 
 
-def time_samples(type_name: str, name: str, times, values, indent: str = "", precision: str = "double") -> str:
+def time_samples_bytes(type_name: str, name: str, times, values, indent: str = "", precision: str = "double") -> bytes:
     """``type name.timeSamples = { t: value, … }`` text.
 
     Parameters
@@ -124,11 +131,11 @@ def time_samples(type_name: str, name: str, times, values, indent: str = "", pre
 
     Returns
     -------
-    str
-        The block, ending with a newline; values round-trip exactly.
+    bytes
+        The block (UTF-8), ending with a newline; values round-trip exactly.
     """
     times = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
-    values = _rounded(values, precision)
+    values = rounded(values, precision)
     n = times.size
     array = type_name.endswith("[]")
     if values.shape[:1] != (n,) or values.ndim not in ((3,) if array else (1, 2, 3)):
@@ -136,18 +143,35 @@ def time_samples(type_name: str, name: str, times, values, indent: str = "", pre
     head = f"{indent}{type_name} {name}.timeSamples = {{\n".encode()
     tail = f"{indent}}}\n".encode()
     if n == 0:
-        return (head + tail).decode()
+        return head + tail
     cells, open_, close = _cells(values, array)
     seps = _separators(times, (indent + "    ").encode(), open_, close)
     parts = [None] * (2 * n + 1)
     parts[0::2] = seps
     parts[1::2] = cells
-    return (head + b"".join(parts) + tail).decode()
+    parts[0] = head + parts[0]  # one join, no copy of the block to add its first and last lines
+    parts[-1] = parts[-1] + tail
+    return b"".join(parts)
+
+
+def time_samples(type_name: str, name: str, times, values, indent: str = "", precision: str = "double") -> str:
+    """:func:`time_samples_bytes` as a ``str``."""
+    return time_samples_bytes(type_name, name, times, values, indent, precision).decode()
+
+
+def default_value_bytes(type_name: str, name: str, value, indent: str = "", precision: str = "double") -> bytes:
+    """``type name = value`` text: one value (a sample row of :func:`time_samples`) as the default."""
+    values = rounded(np.asarray(value)[None], precision)
+    array = type_name.endswith("[]")
+    cells, open_, close = _cells(values, array)
+    return f"{indent}{type_name} {name} = ".encode() + open_ + cells[0] + close + b"\n"
 
 
 def default_value(type_name: str, name: str, value, indent: str = "", precision: str = "double") -> str:
-    """``type name = value`` text: one value (a sample row of :func:`time_samples`) as the default."""
-    values = _rounded(np.asarray(value)[None], precision)
-    array = type_name.endswith("[]")
-    cells, open_, close = _cells(values, array)
-    return f"{indent}{type_name} {name} = " + (open_ + cells[0] + close).decode() + "\n"
+    """:func:`default_value_bytes` as a ``str``."""
+    return default_value_bytes(type_name, name, value, indent, precision).decode()
+
+
+def declaration(type_name: str, name: str, indent: str = "") -> bytes:
+    """``type name``: an attribute with neither default nor samples (they are authored through the Sdf API)."""
+    return f"{indent}{type_name} {name}\n".encode()

@@ -1,10 +1,13 @@
 """OpenUSD writer.
 
-The layer is generated as ``.usda`` text straight from numpy
-(:mod:`.text`: shortest round-trip decimals), which is several times faster than authoring
-samples through the Sdf API; ``.usdc`` output imports that text into an
-anonymous layer and exports it as crate.  See ``docs/usd.md`` for layouts,
-op choices and precision.
+``.usda`` output is text generated straight from numpy (:mod:`.text`:
+shortest round-trip decimals).  ``.usdc`` output (and the session layer of a
+flatten) is built in memory: the layer's structure as small text that Sdf
+parses into an anonymous crate layer, then every time sample through
+``Sdf.Layer.SetTimeSample`` from ``Vt`` arrays (:mod:`.samples`), which is
+cheaper than having Sdf parse the samples as text; that layer is exported.
+Both routes hold the same values.  See ``docs/usd.md`` for layouts, op
+choices and precision.
 
 Every output reopens and nothing is lost; all of it is checked before the
 file is written (a refusal leaves any existing output as it was):
@@ -37,7 +40,8 @@ from .anchor import asset_text, same_file, sublayer_path
 from .diagnostics import captured_diagnostics, open_stage, tf_messages
 from .names import group_tracks, usda_string
 from .ops import OP_SUFFIX, Op, xform_ops
-from .text import default_value, time_samples
+from .samples import Samples, author_samples
+from .text import declaration, default_value_bytes, time_samples_bytes
 from .values import first_unwritable, is_constant, refusal
 
 __all__ = ["write_usd", "dumps_usd", "OP_SUFFIX"]
@@ -48,16 +52,26 @@ _SKEL_CHANNELS = (("translations", "float3[]", "float", "translation"),
                   ("scales", "half3[]", "half", "scale"))
 
 
-def _op_text(op: Op, times, indent: str, single_sample: bool) -> str:
+def _op_text(op: Op, times, indent: str, single_sample: bool, pending) -> bytes:
+    """The op's text: its default, its time samples, or (``pending`` a list) its declaration.
+
+    With ``pending``, the samples are appended to it as :class:`.samples.Samples`
+    and authored through the Sdf API once the text is parsed.
+    """
+    if op.constant and not single_sample:
+        return default_value_bytes(op.type_name, op.name, op.values[0], indent, op.precision)
     if single_sample:
-        return time_samples(op.type_name, op.name, times[:1], op.values[:1], indent, op.precision)
-    if op.constant:
-        return default_value(op.type_name, op.name, op.values[0], indent, op.precision)
-    return time_samples(op.type_name, op.name, times, op.values, indent, op.precision)
+        times, values = times[:1], op.values[:1]
+    else:
+        values = op.values
+    if pending is None or not len(times):  # no samples: the text's empty block is what says so
+        return time_samples_bytes(op.type_name, op.name, times, values, indent, op.precision)
+    pending.append(Samples(op.name, op.type_name, times, values, op.precision))
+    return declaration(op.type_name, op.name, indent)
 
 
 def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, sparse: bool, tol: float,
-                world: bool = False) -> str:
+                world: bool = False, pending=None) -> bytes:
     """The ops plus a fresh ``xformOpOrder`` for one prim track.
 
     World-space keys (``world``) are authored under ``!resetXformStack!``, so
@@ -70,13 +84,13 @@ def _xform_body(track: Track, ops: str, precision: str, src_prim, indent: str, s
     """
     plan, reset = xform_ops(track, ops, precision, src_prim, sparse=sparse, tol=tol)
     single = sparse and bool(plan) and all(op.constant for op in plan)
-    parts = [_op_text(op, track.times, indent, single) for op in plan]
+    parts = [_op_text(op, track.times, indent, single, pending) for op in plan]
     order = (["!resetXformStack!"] if reset or world else []) + [op.name for op in plan]  # keep the source's reset
-    parts.append(f"{indent}uniform token[] xformOpOrder = [{', '.join(usda_string(n) for n in order)}]\n")
-    return "".join(parts)
+    parts.append(f"{indent}uniform token[] xformOpOrder = [{', '.join(usda_string(n) for n in order)}]\n".encode())
+    return b"".join(parts)
 
 
-def _skel_body(tracks: list, src_prim, indent: str, sparse: bool, tol: float) -> str:
+def _skel_body(tracks: list, src_prim, indent: str, sparse: bool, tol: float, pending=None) -> bytes:
     """``joints`` and ``translations`` / ``rotations`` / ``scales`` of one SkelAnimation.
 
     The schema fixes the types (float3[], quatf[], half3[]): a value they
@@ -104,8 +118,8 @@ def _skel_body(tracks: list, src_prim, indent: str, sparse: bool, tol: float) ->
         values = np.stack([getattr(t, field) for t in tracks], axis=1)  # (n, J, k); quaternions w first
         channels.append(Op(name, type_name, p, values, sparse and is_constant(values, tol)))
     single = sparse and all(op.constant for op in channels)
-    return "".join([f"{indent}uniform token[] joints = [{', '.join(usda_string(j) for j in joints)}]\n"]
-                   + [_op_text(op, times, indent, single) for op in channels])
+    return b"".join([f"{indent}uniform token[] joints = [{', '.join(usda_string(j) for j in joints)}]\n".encode()]
+                    + [_op_text(op, times, indent, single, pending) for op in channels])
 
 
 # --------------------------------------------------------------------------
@@ -116,7 +130,7 @@ class _Node:
     __slots__ = ("name", "children", "body", "kind")
 
     def __init__(self, name):
-        self.name, self.children, self.body, self.kind = name, {}, "", "Xform"
+        self.name, self.children, self.body, self.kind = name, {}, b"", "Xform"
 
 
 def _tree(entries) -> _Node:
@@ -130,20 +144,25 @@ def _tree(entries) -> _Node:
     return root
 
 
+def _body_indent(path: Sdf.Path) -> str:
+    """Indentation of a prim's properties: one level per path element (``/World/Arm``: 8 spaces)."""
+    return "    " * path.pathElementCount
+
+
 def _emit(node: _Node, prefix: str, src, layout: str, depth: int, out: list) -> None:
-    """Append the text of ``node``'s children (``over`` where the source has the prim, else ``def``)."""
+    """Append the text (bytes) of ``node``'s children (``over`` where the source has the prim, else ``def``)."""
     indent = "    " * depth
     for name, child in node.children.items():
         path = f"{prefix}/{name}"
         exists = src is not None and src.GetPrimAtPath(path).IsValid()
         head = f'over "{name}"' if layout == "delta" or exists else f'def {child.kind} "{name}"'
-        out.append(f"{indent}{head}\n{indent}{{\n")
-        out.append(child.body.replace("\0", "    " * (depth + 1)))
+        out.append(f"{indent}{head}\n{indent}{{\n".encode())
+        out.append(child.body)
         _emit(child, path, src, layout, depth + 1, out)
-        out.append(f"{indent}}}\n")
+        out.append(f"{indent}}}\n".encode())
 
 
-def _header(animation: Animation, sublayer: str | None, default_prim: str | None) -> str:
+def _header(animation: Animation, sublayer: str | None, default_prim: str | None) -> bytes:
     start, end = animation.start_time_code, animation.end_time_code
     if start is None or end is None:
         lo, hi = animation.key_time_range()
@@ -167,7 +186,7 @@ def _header(animation: Animation, sublayer: str | None, default_prim: str | None
         raise KeybakeError(f"upAxis: expected Y or Z, got {up!r}")
     meta["upAxis"] = f'"{up}"'
     lines = "".join(f"    {k} = {v}\n" for k, v in meta.items())
-    return f"#usda 1.0\n(\n{lines})\n\n"
+    return f"#usda 1.0\n(\n{lines})\n\n".encode()
 
 
 def _source_stage(animation: Animation):
@@ -184,14 +203,28 @@ def _src_prim(src, path):
 
 
 def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str, sublayer: str | None,
-                sparse: bool, tol: float) -> str:
+                sparse: bool, tol: float, pending: list | None = None) -> list:
+    """The layer's ``.usda`` text as a list of bytes pieces (UTF-8).
+
+    With ``pending`` (a list), time samples are only declared in the text and
+    ``(prim path, Samples)`` pairs are appended to it (:func:`_build_layer`).
+    """
     xforms, skels = group_tracks(animation.tracks)  # every name checked before any text is made
-    # "\0" stands for the prim's indentation, known only when the tree is emitted.
     world = animation.space == "world"
-    entries = [(path, _xform_body(track, ops, precision, _src_prim(src, path), "\0", sparse, tol, world), "Xform")
-               for path, track in xforms.items()]
-    entries += [(path, _skel_body(tracks, _src_prim(src, path), "\0", sparse, tol), "SkelAnimation")
-                for path, tracks in skels.items()]
+    entries, skel_entries = [], []
+    for path, track in xforms.items():
+        mine = None if pending is None else []
+        entries.append((path, _xform_body(track, ops, precision, _src_prim(src, path), _body_indent(path), sparse,
+                                          tol, world, mine), "Xform"))
+        if mine:
+            pending.extend((path, s) for s in mine)
+    for path, tracks in skels.items():
+        mine = None if pending is None else []
+        skel_entries.append((path, _skel_body(tracks, _src_prim(src, path), _body_indent(path), sparse, tol, mine),
+                             "SkelAnimation"))
+        if mine:
+            pending.extend((path, s) for s in mine)
+    entries += skel_entries
     root = _tree(entries)
     default_prim = None
     if src is not None and src.GetRootLayer().defaultPrim:
@@ -200,11 +233,18 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
         default_prim = next(iter(root.children))
     out = [_header(animation, sublayer, default_prim)]
     _emit(root, "", src, layout, 0, out)
-    return "".join(out)
+    return out
+
+
+def _build_layer(text: list, pending: list, file: str) -> Sdf.Layer:
+    """An anonymous crate layer: ``text`` (the structure) parsed, then the ``pending`` samples authored."""
+    layer = _import_text(b"".join(text).decode("utf-8"), file)
+    author_samples(layer, pending)
+    return layer
 
 
 def _import_text(text: str, file: str) -> Sdf.Layer:
-    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer = Sdf.Layer.CreateAnonymous(".usdc")  # crate data in memory: exported without a copy
     with captured_diagnostics():
         try:
             ok = layer.ImportFromString(text)
@@ -294,18 +334,19 @@ def _write(animation, tmp_path, file, to_stdout, usd_layout, usd_ops, precision,
     sublayer = None
     if src is not None and usd_layout == "overlay":
         sublayer = sublayer_path(animation.source_path, None if to_stdout else file, file)
-    text = _layer_text(animation, src, usd_layout, usd_ops, precision, sublayer, sparse, constant_tol)
+    as_text = ext == ".usda" and not (usd_layout == "flatten" and src is not None)
+    pending = None if as_text else []
+    text = _layer_text(animation, src, usd_layout, usd_ops, precision, sublayer, sparse, constant_tol, pending)
+    if as_text:
+        with open(tmp_path, "wb") as f:
+            f.writelines(text)  # the pieces as they are: no copy of the whole layer
+        return
+    layer = _build_layer(text, pending, file)
     if usd_layout == "flatten" and src is not None:
         # the bake as the session layer: the strongest opinion, and no asset path to spell
-        session = _import_text(text, file)
         with captured_diagnostics():
-            flat = Usd.Stage.Open(src.GetRootLayer(), session).Flatten()
-        _export(flat, str(tmp_path), file)
-    elif ext == ".usda":
-        with open(tmp_path, "w", encoding="utf-8") as f:
-            f.write(text)
-    else:
-        _export(_import_text(text, file), str(tmp_path), file)
+            layer = Usd.Stage.Open(src.GetRootLayer(), layer).Flatten()
+    _export(layer, str(tmp_path), file)
 
 
 def dumps_usd(animation: Animation, **options) -> bytes:
