@@ -16,15 +16,17 @@ the floor:
   keybake writes for it, already in memory, parsed by
   ``Sdf.Layer.CreateAnonymous(".usda").ImportFromString`` and ``Export``\\ ed
   as crate (the text is read from the file outside the timing);
-* ``keybake.save`` -- what keybake does (structure as text, samples through
-  ``Sdf.Layer.SetTimeSample`` from Vt arrays, export; :mod:`keybake.formats.usd.samples`);
+* ``keybake.save`` -- what keybake does (structure as text, moved into a
+  crate layer made by ``Sdf.Layer.CreateNew`` at the output, samples through
+  ``Sdf.Layer.SetTimeSample`` from Vt arrays by ``map``, ``Save``;
+  :mod:`keybake.formats.usd.layer`), in total and by stage;
+* the same samples in an anonymous crate-backed layer + ``Export``, and in an
+  anonymous ``.usda`` layer + ``Export`` (by ``map`` and by a Python loop);
 * ``text → .usda layer`` -- the route before: every sample as text, parsed
   into an anonymous ``.usda`` layer, exported;
 * ``text → .usdc layer`` -- the same text parsed into an anonymous crate layer;
 * ``text file → OpenAsAnonymous`` -- the text written to a temporary
   ``.usda`` and opened with ``Sdf.Layer.OpenAsAnonymous``;
-* ``Sdf API, Python loop`` -- keybake's structure, samples set by a Python
-  ``for`` loop instead of ``map`` (what the C-level iteration saves);
 * ``.usda text (keybake.save)`` -- the ``.usda`` output, for scale.
 
 ``--e2e`` also runs, as subprocesses timed from start to saved file (child
@@ -32,7 +34,12 @@ CPU from ``os.wait4``, see ``bench/e2e.py``), the keybake CLI to ``.usdc``
 (dense and ``--sparse``), the floor child of ``bench/e2e.py`` on each
 output's text (process start, ``from pxr import Sdf``, parse, export) and the
 TD-style script (``bench/usd_baselines.py td-style``), and prints keybake ÷
-floor and TD-style ÷ keybake.
+floor and TD-style ÷ keybake.  ``--compare DIR`` adds the CLI of another
+keybake build (``DIR/keybake`` on ``PYTHONPATH``), e.g. main before a change::
+
+    mkdir /tmp/kb-main && git archive main core cli | tar -x -C /tmp/kb-main
+    mv /tmp/kb-main/core /tmp/kb-main/keybake && mv /tmp/kb-main/cli /tmp/kb-main/keybake/cli
+    python bench/usd_write.py --e2e --compare /tmp/kb-main
 """
 from __future__ import annotations
 
@@ -53,6 +60,7 @@ import keybake  # noqa: E402
 from run import keybake_cmd, machine, make_usd_input  # noqa: E402
 
 _write = importlib.import_module("keybake.formats.usd.write")
+_layer = importlib.import_module("keybake.formats.usd.layer")
 
 
 def _timed(stages: dict, name: str, fn, *args, **kwargs):
@@ -125,7 +133,7 @@ class Routes:
         st = {}
         pending = []
         text = _timed(st, "text", lambda: b"".join(self._text(pending)).decode())
-        layer = _timed(st, "parse", _write._import_text, text, "-")
+        layer = _timed(st, "parse", _layer.parse_text, text, "-")
 
         def author():
             with self.Sdf.ChangeBlock():
@@ -137,14 +145,40 @@ class Routes:
         self._export(st, layer, "api-loop")
         return st
 
-    def api_map(self):
-        """keybake's route, stage by stage (the same calls as ``write_usd``)."""
+    def api_anon_export(self):
+        """Structure parsed into an anonymous layer, samples by ``map``, ``Export``."""
         st = {}
         pending = []
         text = _timed(st, "text", lambda: b"".join(self._text(pending)).decode())
-        layer = _timed(st, "parse", _write._import_text, text, "-")
-        _timed(st, "samples", _write.author_samples, layer, pending)
-        self._export(st, layer, "api-map")
+        layer = _timed(st, "parse", _layer.parse_text, text, "-")
+        _timed(st, "samples", _layer.author_samples, layer, pending)
+        self._export(st, layer, "api-anon")
+        return st
+
+    def _crate_backed(self, st, layer, pending, text):
+        structure = _timed(st, "parse", _layer.parse_text, text, "-")
+        _timed(st, "transfer", layer.TransferContent, structure)
+        _timed(st, "samples", _layer.author_samples, layer, pending)
+
+    def api_crate_export(self):
+        """The structure transferred into an anonymous crate-backed layer, samples, ``Export``."""
+        st, pending = {}, []
+        text = _timed(st, "text", lambda: b"".join(self._text(pending)).decode())
+        layer = self.Sdf.Layer.CreateAnonymous(".usdc")
+        self._crate_backed(st, layer, pending, text)
+        self._export(st, layer, "api-crate-export")
+        return st
+
+    def api_crate_save(self):
+        """keybake's route by stage (:func:`keybake.formats.usd.layer.write_crate`): ``CreateNew(output)``, ``Save``."""
+        st, pending = {}, []
+        text = _timed(st, "text", lambda: b"".join(self._text(pending)).decode())
+        path = os.path.join(self.tmp, "api-crate-save.usdc")
+        if os.path.exists(path):
+            os.remove(path)
+        layer = _timed(st, "create", self.Sdf.Layer.CreateNew, path, {"format": "usdc"})
+        self._crate_backed(st, layer, pending, text)
+        _timed(st, "save", layer.Save)
         return st
 
     def usda_text(self):
@@ -154,9 +188,11 @@ class Routes:
 
 
 ROUTES = [("floor (parse keybake's .usda text + export)", "floor"),
-          ("keybake.save (structure text + SetTimeSample map + export)", "keybake_save"),
-          ("  the same, by stage", "api_map"),
-          ("Sdf API, Python loop per sample", "api_python_loop"),
+          ("keybake.save (structure text, CreateNew crate layer, SetTimeSample by map, Save)", "keybake_save"),
+          ("  keybake's route by stage", "api_crate_save"),
+          ("Sdf API into a crate-backed anonymous layer (TransferContent) + Export", "api_crate_export"),
+          ("Sdf API into an anonymous .usda layer + Export", "api_anon_export"),
+          ("  the same, Python loop per sample", "api_python_loop"),
           ("text → .usda layer (route before)", "text_usda_layer"),
           ("text → .usdc layer", "text_usdc_layer"),
           ("text file → OpenAsAnonymous", "text_file_open"),
@@ -180,7 +216,7 @@ def in_process(baked, tmp, sparse, repeat_):
         print(f"| {label} | {stages} | {totals[m]:.3f} | {totals[m] / floor:.2f}× |")
 
 
-def end_to_end(src, tmp, repeat_):
+def end_to_end(src, tmp, repeat_, compare=None):
     from e2e import _floor_cmd, interleaved
 
     kb, out = keybake_cmd(), (lambda n: os.path.join(tmp, n))
@@ -188,21 +224,29 @@ def end_to_end(src, tmp, repeat_):
     baked = keybake.resample(keybake.load(src))
     np.savez(npz, times=baked.tracks[0].times)
     cmds = {}
+    other = ["env", f"PYTHONPATH={compare}", sys.executable, "-c", "from keybake.cli.main import main; main()"]
+    builds = (("kb", kb), ("other", other)) if compare else (("kb", kb),)
     for name, extra in (("kb", []), ("kb-sparse", ["--sparse"])):
         keybake.save(baked, out(name + "-text.usda"), sparse=bool(extra))
-        cmds[name] = kb + ["resample", src, "-o", out(name + ".usdc"), "-q"] + extra
+        for build, cli in builds:
+            run_name = name if build == "kb" else name + "-other"
+            cmds[run_name] = cli + ["resample", src, "-o", out(run_name + ".usdc"), "-q"] + extra
         cmds["floor-" + name] = _floor_cmd(out(name + "-text.usda"), out("floor-" + name + ".usdc"))
     cmds["td"] = [sys.executable, os.path.join(HERE, "usd_baselines.py"), "td-style", npz, src, out("td.usdc")]
     res = interleaved(cmds, repeat_)
     print(f"\nend to end, subprocesses (CPU s, wall s; medians of {repeat_} interleaved):\n")
-    print("| case | keybake CPU / wall | floor CPU / wall | keybake ÷ floor CPU (wall) | TD-style ÷ keybake CPU (wall) |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print("| case | keybake CPU / wall | floor CPU / wall | keybake ÷ floor CPU (wall) | TD-style ÷ keybake CPU (wall) "
+          "| peak RSS keybake / floor (MiB) |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
     td = res["td"]
-    for name, label in (("kb", "keybake"), ("kb-sparse", "keybake --sparse")):
-        k, f = res[name], res["floor-" + name]
+    rows = [("kb", "keybake", "kb"), ("kb-sparse", "keybake --sparse", "kb-sparse")]
+    if compare:
+        rows += [("kb-other", f"keybake of {compare}", "kb"), ("kb-sparse-other", "… --sparse", "kb-sparse")]
+    for name, label, floor_of in rows:
+        k, f = res[name], res["floor-" + floor_of]
         print(f"| {label} | {k['cpu']:.2f} / {k['wall']:.2f} | {f['cpu']:.2f} / {f['wall']:.2f} | "
               f"{k['cpu'] / f['cpu']:.2f}× ({k['wall'] / f['wall']:.2f}×) | "
-              f"{td['cpu'] / k['cpu']:.2f}× ({td['wall'] / k['wall']:.2f}×) |")
+              f"{td['cpu'] / k['cpu']:.2f}× ({td['wall'] / k['wall']:.2f}×) | {k['rss'] / 2**20:.0f} / {f['rss'] / 2**20:.0f} |")
     print(f"\nTD-style script: {td['cpu']:.2f} s CPU / {td['wall']:.2f} s wall")
 
 
@@ -214,6 +258,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sparse", action="store_true", help="the routes write --sparse (no identity scale op)")
     ap.add_argument("--e2e", action="store_true", help="also the CLI, the floor and TD-style as subprocesses")
+    ap.add_argument("--compare", default=None, metavar="DIR", help="with --e2e: also the CLI of DIR/keybake")
+    ap.add_argument("--skip-routes", action="store_true", help="only the --e2e part")
     a = ap.parse_args(argv)
     print(machine())
     load0 = os.getloadavg()[0]
@@ -222,9 +268,10 @@ def main(argv=None) -> int:
         make_usd_input(src, a.prims, a.keys, a.frames)
         baked = keybake.resample(keybake.load(src), fps=24)
         print(f"{a.prims} prims x {a.keys} keys -> {a.frames} frames at 24 fps")
-        in_process(baked, tmp, a.sparse, a.repeat)
+        if not a.skip_routes:
+            in_process(baked, tmp, a.sparse, a.repeat)
         if a.e2e:
-            end_to_end(src, tmp, a.repeat)
+            end_to_end(src, tmp, a.repeat, a.compare)
     print(f"\nload average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f}")
     return 0
 

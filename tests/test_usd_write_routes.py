@@ -1,4 +1,4 @@
-"""``.usdc`` output is built through the Sdf API (:mod:`keybake.formats.usd.samples`), ``.usda`` is text.
+"""``.usdc`` output is built through the Sdf API (:mod:`keybake.formats.usd.layer`), ``.usda`` is text.
 
 The two routes must hold the same layer.  OpenUSD is the judge: it parses
 the ``.usda`` text (whose bytes the goldens pin, and whose values
@@ -130,3 +130,11 @@ def test_flatten_equals_openusd_flattening_the_bake_text_over_the_source(tmp_pat
     want = tmp_path / f"openusd{ext}"
     assert Usd.Stage.Open(src.GetRootLayer(), session).Flatten().Export(str(want))
     assert printed(out) == printed(want)
+
+
+def test_dot_usd_output_is_crate_and_holds_what_openusd_exports(tmp_path):
+    baked = keybake.resample(keybake.load(fx("trs.usda")), fps=30, method="source")
+    keybake.save(baked, str(tmp_path / "b.usd"))
+    keybake.save(baked, str(tmp_path / "b.usda"))
+    assert open(tmp_path / "b.usd", "rb").read(8) == b"PXR-USDC"
+    assert printed(tmp_path / "b.usd") == openusd_crate(tmp_path / "b.usda", tmp_path)

@@ -2,11 +2,11 @@
 
 ``.usda`` output is text generated straight from numpy (:mod:`.text`:
 shortest round-trip decimals).  ``.usdc`` output (and the session layer of a
-flatten) is built in memory: the layer's structure as small text that Sdf
-parses into an anonymous crate layer, then every time sample through
-``Sdf.Layer.SetTimeSample`` from ``Vt`` arrays (:mod:`.samples`), which is
-cheaper than having Sdf parse the samples as text; that layer is exported.
-Both routes hold the same values.  See ``docs/usd.md`` for layouts, op
+flatten) is built in memory (:mod:`.layer`): the layer's structure as small
+text that Sdf parses, then every time sample through
+``Sdf.Layer.SetTimeSample`` from ``Vt`` arrays, which is cheaper than having
+Sdf parse the samples as text; a ``.usdc`` is saved as crate data without an
+export copy.  Both routes hold the same values.  See ``docs/usd.md`` for layouts, op
 choices and precision.
 
 Every output reopens and nothing is lost; all of it is checked before the
@@ -31,16 +31,16 @@ import os
 import tempfile
 
 import numpy as np
-from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
+from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from ...errors import KeybakeError
 from ...model import Animation, Track
 from . import PRECISIONS, USD_EXTENSIONS, USD_LAYOUTS, USD_OPS, USD_WRITE_EXTENSIONS
 from .anchor import asset_text, same_file, sublayer_path
-from .diagnostics import captured_diagnostics, open_stage, tf_messages
+from .diagnostics import captured_diagnostics, open_stage
 from .names import group_tracks, usda_string
 from .ops import OP_SUFFIX, Op, xform_ops
-from .samples import Samples, author_samples
+from .layer import Samples, export, session_layer, write_crate
 from .text import declaration, default_value_bytes, time_samples_bytes
 from .values import first_unwritable, is_constant, refusal
 
@@ -207,7 +207,7 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
     """The layer's ``.usda`` text as a list of bytes pieces (UTF-8).
 
     With ``pending`` (a list), time samples are only declared in the text and
-    ``(prim path, Samples)`` pairs are appended to it (:func:`_build_layer`).
+    ``(prim path, Samples)`` pairs are appended to it (:mod:`.layer`).
     """
     xforms, skels = group_tracks(animation.tracks)  # every name checked before any text is made
     world = animation.space == "world"
@@ -234,25 +234,6 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
     out = [_header(animation, sublayer, default_prim)]
     _emit(root, "", src, layout, 0, out)
     return out
-
-
-def _build_layer(text: list, pending: list, file: str) -> Sdf.Layer:
-    """An anonymous crate layer: ``text`` (the structure) parsed, then the ``pending`` samples authored."""
-    layer = _import_text(b"".join(text).decode("utf-8"), file)
-    author_samples(layer, pending)
-    return layer
-
-
-def _import_text(text: str, file: str) -> Sdf.Layer:
-    layer = Sdf.Layer.CreateAnonymous(".usdc")  # crate data in memory: exported without a copy
-    with captured_diagnostics():
-        try:
-            ok = layer.ImportFromString(text)
-        except Tf.ErrorException as exc:  # pragma: no cover - our own text should always parse
-            raise KeybakeError(f"internal error: generated USD text did not parse: {tf_messages(exc)}", file=file) from None
-    if not ok:  # pragma: no cover
-        raise KeybakeError("internal error: generated USD text did not parse", file=file)
-    return layer
 
 
 def _check_options(usd_layout, usd_ops, precision, constant_tol) -> None:
@@ -341,12 +322,14 @@ def _write(animation, tmp_path, file, to_stdout, usd_layout, usd_ops, precision,
         with open(tmp_path, "wb") as f:
             f.writelines(text)  # the pieces as they are: no copy of the whole layer
         return
-    layer = _build_layer(text, pending, file)
     if usd_layout == "flatten" and src is not None:
         # the bake as the session layer: the strongest opinion, and no asset path to spell
+        session = session_layer(text, pending, file)
         with captured_diagnostics():
-            layer = Usd.Stage.Open(src.GetRootLayer(), layer).Flatten()
-    _export(layer, str(tmp_path), file)
+            flat = Usd.Stage.Open(src.GetRootLayer(), session).Flatten()
+        export(flat, str(tmp_path), file)
+        return
+    write_crate(text, pending, str(tmp_path), file)
 
 
 def dumps_usd(animation: Animation, **options) -> bytes:
@@ -356,13 +339,3 @@ def dumps_usd(animation: Animation, **options) -> bytes:
         write_usd(animation, path, final_path=None, **options)
         with open(path, "rb") as f:
             return f.read()
-
-
-def _export(layer: Sdf.Layer, path: str, file: str) -> None:
-    with captured_diagnostics():
-        try:
-            ok = layer.Export(path, args={"format": "usdc"} if not path.lower().endswith(".usda") else {})
-        except Tf.ErrorException as exc:
-            raise KeybakeError(f"could not write the USD layer: {tf_messages(exc)}", file=file) from None
-    if not ok:
-        raise KeybakeError("could not write the USD layer", file=file)
