@@ -55,7 +55,7 @@ _SKEL_CHANNELS = (("translations", "float3[]", "float", "translation"),
 def _op_text(op: Op, times, indent: str, single_sample: bool, pending) -> bytes:
     """The op's text: its default, its time samples, or (``pending`` a list) its declaration.
 
-    With ``pending``, the samples are appended to it as :class:`.samples.Samples`
+    With ``pending``, the samples are appended to it as :class:`.layer.Samples`
     and authored through the Sdf API once the text is parsed.
     """
     if op.constant and not single_sample:
