@@ -264,3 +264,67 @@ def test_progress_reports_every_pair_once_and_ends_complete():
     total = len(bake.times) * (sum(p.shape[1] for p in bake.points.values()) + 4 * len(bake.transforms))
     assert calls[-1] == (total, total)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def _skel_from_world(stage, skeleton, times, world):
+    """(S, V, 3) world points moved into the Skeleton prim's space: skelLocalToWorld⁻¹ at each time."""
+    out = []
+    for t, pts in zip(times, world):
+        m = np.linalg.inv(np.array(UsdGeom.XformCache(Usd.TimeCode(t)).GetLocalToWorldTransform(
+            stage.GetPrimAtPath(skeleton))))
+        out.append(pts @ m[:3, :3] + m[3, :3])  # GfMatrix4d is row-vector
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name, skeleton", [("tube.usda", "/World/Char/Skel"), ("lbs.usda", "/Root/Skel")])
+@pytest.mark.parametrize("space", ["skel", "world"])
+def test_skel_and_world_space_are_bakeskinnings_points_moved_by_the_skeletons_transform(tmp_path, name, skeleton,
+                                                                                      space):
+    src = fixture(name)
+    times = authored_times(src)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bake = bake_skinning(src, method="source", times=times, space=space)
+    assert bake.space == space
+    oracle = usd_baked(src, tmp_path)
+    for path in bake.points:
+        expected = world_points(oracle, path, times)
+        if space == "skel":
+            expected = _skel_from_world(oracle, skeleton, times, expected)
+        err = np.abs(bake.points[path] - expected).max() / np.ptp(expected.reshape(-1, 3), axis=0).max()
+        assert err < REL_TOL, f"{path}: {err:.3g} of the mesh size"
+
+
+def test_skel_space_differs_from_world_where_the_skeleton_moves():
+    src = fixture("tube.usda")
+    skel = bake_skinning(src, method="slerp", fps=6, space="skel").points["/World/Char/Tube"]
+    world = bake_skinning(src, method="slerp", fps=6, space="world").points["/World/Char/Tube"]
+    assert np.abs(skel - world).max() > 0.5  # /World moves and turns, Char scales by 2, Skel is offset
+
+
+def test_an_overlay_needs_prim_space(tmp_path):
+    bake = bake_skinning(fixture("tube.usda"), method="slerp", fps=6, space="skel")
+    with pytest.raises(KeybakeError, match="expected points in each prim's own space for a USD overlay"):
+        write_skin_overlay(bake, str(tmp_path / "x.usda"))
+    assert not os.path.exists(tmp_path / "x.usda")
+
+
+@pytest.mark.parametrize("method", ["source", "slerp"])
+@pytest.mark.parametrize("skinning", ["source", "dqs"])
+def test_blend_shapes_are_applied_before_skinning_as_bakeskinning_does(tmp_path, method, skinning):
+    """Dense and sparse shapes, an inbetween, weights outside [0, 1], the prim's own shape order (fixture)."""
+    src = fixture("blendshapes.usda")
+    times = np.arange(21.0)  # BakeSkinning bakes every frame; the weights are keyed at 0, 5, 15, 20
+    ours, bake = overlay(src, tmp_path, method=method, skinning=skinning, times=times)
+    token = {"source": None, "dqs": "dualQuaternion"}[skinning]
+    oracle = usd_baked(src, tmp_path, token)
+    assert_close_to_oracle(ours, oracle, ["/Root/Face", "/Root/Plain"], times)
+    assert_normals_equal(ours, oracle, bake, {"/Root/Face", "/Root/Plain"}, times)  # with normalOffsets
+    face, plain = bake.points["/Root/Face"], bake.points["/Root/Plain"]
+    assert np.abs(face - plain).max() > 0.2  # the same skinning without shapes: they matter
+    assert np.abs(bake.normals["/Root/Face"] - bake.normals["/Root/Plain"]).max() > 0.2
+
+
+def test_blend_shape_weight_keys_are_keys_of_the_bake():
+    bake = bake_skinning(fixture("blendshapes.usda"), method="slerp", fps=12, keep_keys=True)
+    assert {5.0, 15.0} <= set(bake.times.tolist())  # weight keys; the joints are keyed at 0, 10, 20 only
