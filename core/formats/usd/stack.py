@@ -1,0 +1,261 @@
+"""A prim's xformOp values read once, in bulk, and its local matrices composed with numpy.
+
+Reading (:func:`op_values`)
+---------------------------
+Each op's values at all key times in one pass: a time-sampled op whose
+samples come from one layer (``UsdResolveInfo`` says time samples, the
+strongest spec with a value opinion holds them, no sample is a value
+block) takes them from that spec's ``timeSamples`` dictionary in one call,
+mapped to stage time by the layer offset and converted through the op's
+``Vt`` array type -- 5-10x faster than ``UsdAttribute.Get`` per key, and
+used only when the mapped sample times equal the op's own
+``GetTimeSamples`` and the key times.  Anything else (splines, value clips,
+keys between the op's samples, a block) is read with ``Get`` per key, still
+converted in bulk.  Values are float64, quaternions w first.
+
+Composing (:func:`local_rows`)
+------------------------------
+``UsdGeomXformable::GetLocalTransformation`` multiplies the op matrices
+from the last op to the first (``M = M_last · … · M_first``, row-vector),
+skipping an adjacent ``op`` / ``!invert!op`` pair and ops whose matrix is
+the identity (a blocked op contributes nothing).  :func:`local_rows` does
+the same with the same floating-point operations, vectorised over keys:
+rotations go through ``GfRotation``'s axis-angle (``acos`` of the real part
+for ``orient``, degrees to radians, ``sincos``, a normalised quaternion,
+the quaternion-to-matrix formula), three-axis rotates multiply their
+per-axis 3x3 matrices in the op's order, inverses negate angles and
+translations and invert scales as ``UsdGeomXformOp::GetOpTransform`` does.
+``acos`` is glibc's (the one OpenUSD calls) through :mod:`math`: numpy's
+vectorised ``arccos`` differs from it in the last bit for about one value
+in ten, which would change baked bytes.  The result equals OpenUSD's matrix
+bit for bit on the property tests' random stacks; stacks with an inverted
+``transform`` op (``GfMatrix4d::GetInverse``) or the single-axis
+translate/scale ops return None: the caller asks OpenUSD per key.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pxr import Usd, UsdGeom, Vt
+
+__all__ = ["op_values", "local_rows", "composable", "OpValues"]
+
+_VT = {"double3": Vt.Vec3dArray, "float3": Vt.Vec3fArray, "half3": Vt.Vec3hArray,
+       "quatd": Vt.QuatdArray, "quatf": Vt.QuatfArray, "quath": Vt.QuathArray,
+       "double": Vt.DoubleArray, "float": Vt.FloatArray, "half": Vt.HalfArray, "matrix4d": Vt.Matrix4dArray}
+_WIDTH = {"double3": 3, "float3": 3, "half3": 3, "quatd": 4, "quatf": 4, "quath": 4,
+          "double": 1, "float": 1, "half": 1, "matrix4d": 16}
+_EULER = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+#: Op types :func:`local_rows` composes (``transform`` only when not inverted).
+_COMPOSED = {"translate", "scale", "orient", "transform", "rotateX", "rotateY", "rotateZ"} | {f"rotate{o}" for o in _EULER}
+_GF_MIN_VECTOR_LENGTH = 1e-10
+_acos = np.frompyfunc(math.acos, 1, 1)
+
+
+class OpValues:
+    """One op's values at the key times: ``values`` (n, width) float64 (quaternions w first), ``present`` (n,) bool.
+
+    ``present`` is False where the op has no value (a value block): it
+    contributes the identity there, and ``values`` holds NaN.
+    """
+
+    __slots__ = ("values", "present")
+
+    def __init__(self, values, present):
+        self.values, self.present = values, present
+
+
+def _as_rows(vt_values, type_name: str) -> np.ndarray:
+    arr = np.array(vt_values, dtype=np.float64).reshape(len(vt_values), _WIDTH[type_name])
+    if type_name.startswith("quat"):
+        arr = arr[:, [3, 0, 1, 2]]  # the numpy view of Vt.Quat*Array is x, y, z, w
+    return arr
+
+
+def _layer_samples(attr, times: np.ndarray, type_name: str):
+    """The op's values at ``times`` from its one layer's ``timeSamples`` dictionary, or None where that is not provable."""
+    if attr.GetResolveInfo(Usd.TimeCode(float(times[0]))).GetSource() != Usd.ResolveInfoSourceTimeSamples:
+        return None
+    for spec, offset in attr.GetPropertyStackWithLayerOffsets():
+        if spec.HasInfo("timeSamples"):
+            break
+        if spec.HasDefaultValue():
+            return None  # a stronger default: let OpenUSD resolve it
+    else:
+        return None
+    samples = spec.GetInfo("timeSamples")
+    if len(samples) != len(times):
+        return None
+    stage_times = np.fromiter(samples.keys(), np.float64, len(samples)) * offset.scale + offset.offset
+    if not np.array_equal(stage_times, times):
+        return None
+    try:
+        return _as_rows(_VT[type_name](list(samples.values())), type_name)
+    except (TypeError, ValueError):  # a value block among the samples
+        return None
+
+
+def _per_key(attr, times: np.ndarray, type_name: str) -> OpValues:
+    got = [attr.Get(Usd.TimeCode(t)) for t in times.tolist()]
+    present = np.array([v is not None for v in got], dtype=bool)
+    values = np.full((len(times), _WIDTH[type_name]), np.nan)
+    if present.any():
+        values[present] = _as_rows(_VT[type_name]([v for v in got if v is not None]), type_name)
+    return OpValues(values, present)
+
+
+def op_values(op, times: np.ndarray) -> OpValues:
+    """``op``'s values at stage ``times`` (n,), read once (see the module notes)."""
+    attr = op.GetAttr()
+    type_name = str(attr.GetTypeName())
+    n = len(times)
+    if not attr.HasSpline() and attr.GetNumTimeSamples() == 0:
+        value = attr.Get()  # the default (or nothing), the same at every key
+        if value is None:
+            return OpValues(np.full((n, _WIDTH[type_name]), np.nan), np.zeros(n, bool))
+        row = _as_rows(_VT[type_name]([value]), type_name)
+        return OpValues(np.repeat(row, n, axis=0), np.ones(n, bool))
+    if not attr.HasSpline():
+        rows = _layer_samples(attr, times, type_name)
+        if rows is not None:
+            return OpValues(rows, np.ones(n, bool))
+    return _per_key(attr, times, type_name)
+
+
+def _op_type(op) -> str:
+    return str(UsdGeom.XformOp.GetOpTypeToken(op.GetOpType()))
+
+
+def composable(ops) -> bool:
+    """Whether :func:`local_rows` composes this op stack (else OpenUSD is asked per key)."""
+    return all(_op_type(op) in _COMPOSED and not (_op_type(op) == "transform" and op.IsInverseOp()) for op in ops)
+
+
+# --- GfMatrix4d / GfRotation arithmetic, vectorised over keys -----------------------------------
+
+def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``GfMatrix4d``/``GfMatrix3d`` product (..., k, k): each entry summed left to right, as Gf does."""
+    k = a.shape[-1]
+    out = a[..., :, 0, None] * b[..., None, 0, :]
+    for j in range(1, k):
+        out = out + a[..., :, j, None] * b[..., None, j, :]
+    return out
+
+
+def _quat_matrix(r, i, size: int) -> np.ndarray:
+    """``_SetRotateFromQuat``: rows (n, size, size) of real parts ``r`` (n,) and imaginary parts ``i`` (n, 3)."""
+    x, y, z = i[:, 0], i[:, 1], i[:, 2]
+    m = np.zeros((len(r), size, size))
+    m[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    m[:, 0, 1] = 2.0 * (x * y + z * r)
+    m[:, 0, 2] = 2.0 * (z * x - y * r)
+    m[:, 1, 0] = 2.0 * (x * y - z * r)
+    m[:, 1, 1] = 1.0 - 2.0 * (z * z + x * x)
+    m[:, 1, 2] = 2.0 * (y * z + x * r)
+    m[:, 2, 0] = 2.0 * (z * x + y * r)
+    m[:, 2, 1] = 2.0 * (y * z - x * r)
+    m[:, 2, 2] = 1.0 - 2.0 * (y * y + x * x)
+    if size == 4:
+        m[:, 3, 3] = 1.0
+    return m
+
+
+def _rotation_quat(axis, degrees):
+    """``GfRotation(axis, degrees).GetQuat()``: (real (n,), imaginary (n, 3)), normalised as ``GfQuatd::GetNormalized``."""
+    radians = degrees * (math.pi / 180.0) / 2.0
+    s, c = np.sin(radians), np.cos(radians)
+    imag = axis * s[:, None]
+    length = np.sqrt(c * c + (imag[:, 0] * imag[:, 0] + imag[:, 1] * imag[:, 1] + imag[:, 2] * imag[:, 2]))
+    small = length < _GF_MIN_VECTOR_LENGTH
+    safe = np.where(small, 1.0, length)
+    real = np.where(small, 1.0, c / safe)
+    imag = np.where(small[:, None], 0.0, imag * (1.0 / safe)[:, None])
+    return real, imag
+
+
+def _axis_rotation(slot: int, degrees, size: int) -> np.ndarray:
+    axis = np.zeros((len(degrees), 3))
+    axis[:, slot] = 1.0
+    return _quat_matrix(*_rotation_quat(axis, degrees), size)
+
+
+def _orient(q, inverse: bool) -> np.ndarray:
+    """``GfMatrix4d(GfRotation(quat), 0)``: OpenUSD keeps the quaternion's axis and the angle ``2·acos(real)``."""
+    imag = q[:, 1:]
+    length = np.sqrt(imag[:, 0] * imag[:, 0] + imag[:, 1] * imag[:, 1] + imag[:, 2] * imag[:, 2])
+    turns = length > _GF_MIN_VECTOR_LENGTH
+    safe = np.where(turns, length, 1.0)
+    axis = imag * (1.0 / safe)[:, None]
+    dot = axis[:, 0] * axis[:, 0] + axis[:, 1] * axis[:, 1] + axis[:, 2] * axis[:, 2]
+    off = ~(np.abs(dot - 1.0) <= 1e-10)  # SetAxisAngle renormalises an axis that is not unit
+    if off.any():
+        norm = np.sqrt(dot[off])
+        axis[off] = axis[off] * (1.0 / np.where(norm > _GF_MIN_VECTOR_LENGTH, norm, _GF_MIN_VECTOR_LENGTH))[:, None]
+    real = np.clip(q[:, 0], -1.0, 1.0)
+    degrees = 2.0 * (_acos(real).astype(np.float64) * (180.0 / math.pi))
+    degrees = np.where(turns, -degrees if inverse else degrees, 0.0)
+    axis = np.where(turns[:, None], axis, np.array([1.0, 0.0, 0.0]))
+    return _quat_matrix(*_rotation_quat(axis, degrees), 4)
+
+
+def _euler(order: str, degrees, inverse: bool) -> np.ndarray:
+    d = -degrees if inverse else degrees
+    per_axis = {a: _axis_rotation(_AXIS[a], d[:, _AXIS[a]], 3) for a in "XYZ"}
+    seq = order[::-1] if inverse else order
+    m3 = _matmul(_matmul(per_axis[seq[0]], per_axis[seq[1]]), per_axis[seq[2]])
+    m = np.zeros((len(degrees), 4, 4))
+    m[:, :3, :3] = m3
+    m[:, 3, 3] = 1.0
+    return m
+
+
+def _op_matrix(kind: str, inverse: bool, v: np.ndarray) -> np.ndarray:
+    """``UsdGeomXformOp::GetOpTransform`` rows (n, 4, 4) of one op's values ``v`` (n, width)."""
+    n = len(v)
+    if kind == "transform":
+        return v.reshape(n, 4, 4).copy()
+    if kind == "orient":
+        return _orient(v, inverse)
+    if kind in ("rotateX", "rotateY", "rotateZ"):
+        d = v[:, 0]
+        return _axis_rotation(_AXIS[kind[-1]], -d if inverse else d, 4)
+    if kind.startswith("rotate"):
+        return _euler(kind[len("rotate"):], v, inverse)
+    m = np.zeros((n, 4, 4))
+    m[:, 3, 3] = 1.0
+    if kind == "translate":
+        m[:, 0, 0] = m[:, 1, 1] = m[:, 2, 2] = 1.0
+        m[:, 3, :3] = -v if inverse else v
+    else:  # scale
+        s = 1 / v if inverse else v
+        m[:, 0, 0], m[:, 1, 1], m[:, 2, 2] = s[:, 0], s[:, 1], s[:, 2]
+    return m
+
+
+def local_rows(ops, values: dict) -> np.ndarray | None:
+    """Row-vector local matrices (n, 4, 4) of ``ops`` from ``values`` {op name: :class:`OpValues`}, or None.
+
+    None when the stack holds an op :func:`composable` refuses.
+    """
+    if not composable(ops):
+        return None
+    n = len(next(iter(values.values())).present) if values else 0
+    identity = np.eye(4)
+    xform = np.broadcast_to(identity, (n, 4, 4)).copy()
+    names = [op.GetOpName() for op in ops]
+    k = len(ops) - 1
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        while k >= 0:
+            op = ops[k]
+            if k > 0 and ops[k - 1].GetAttr().GetName() == op.GetAttr().GetName() and names[k - 1] != names[k]:
+                k -= 2  # an adjacent op / !invert!op pair cancels
+                continue
+            vals = values[names[k]]
+            m = _op_matrix(_op_type(op), op.IsInverseOp(), np.where(vals.present[:, None], vals.values, 0.0))
+            skip = ~vals.present | np.all(m == identity, axis=(1, 2))
+            if not skip.all():
+                xform = np.where(skip[:, None, None], xform, _matmul(xform, m))
+            k -= 1
+    return xform
