@@ -108,12 +108,20 @@ def animated_times(ops):
     return times, splines
 
 
-def _mirror_signs(op, times):
+def _key_values(op, times, values):
+    """``op``'s values (n, width) at ``times``, or None if blocked at a key (``values``: the reader's, else read here)."""
+    if values is not None:
+        got = values[op.GetOpName()]
+        return got.values if got.present.all() else None
+    read = [op.Get(t) for t in times]
+    return None if any(v is None for v in read) else np.asarray(read, dtype=np.float64).reshape(len(read), -1)
+
+
+def _mirror_signs(op, times, values=None):
     """(n, 3) signs of a scale op that is uniform in magnitude (c·F, F = diag(±1)) at ``times``, else None."""
-    values = [op.Get(t) for t in times]
-    if any(v is None for v in values):
+    arr = _key_values(op, times, values)
+    if arr is None:
         return None
-    arr = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
     if arr.shape[1] != 3:
         return None
     mag = np.abs(arr)
@@ -122,7 +130,7 @@ def _mirror_signs(op, times):
     return np.sign(arr)
 
 
-def euler_signs(ops, rot_op, times):
+def euler_signs(ops, rot_op, times, values=None):
     """Per-key factors (n, 3) that turn ``rot_op``'s authored angles into the prim's own rotation, or None.
 
     A scale ``c·F`` (F = diag(±1)) before the rotate op commutes with it up
@@ -130,17 +138,18 @@ def euler_signs(ops, rot_op, times):
     about each axis k are multiplied by ``det F · F_kk`` and the mirror moves
     into the scale.  Anything else before it (another rotation, a
     non-uniform scale, a matrix) or a value block at a key: None.  After it
-    only translations and scales may follow.
+    only translations and scales may follow.  ``values`` {op name:
+    ``OpValues``}: the ops' values at ``times`` already read (else read here).
     """
     index = next(i for i, op in enumerate(ops) if op.GetOpName() == rot_op.GetOpName())
-    if any(v is None for v in (rot_op.Get(t) for t in times)):
+    if _key_values(rot_op, times, values) is None:
         return None  # a value block: the op contributes nothing there
     signs = np.ones((len(times), 3))
     for op in ops[:index]:
         kind = op_type_of(op.GetOpName())
         if kind.startswith("translate"):
             continue
-        f = _mirror_signs(op, times) if kind == "scale" else None
+        f = _mirror_signs(op, times, values) if kind == "scale" else None
         if f is None:
             return None
         signs *= f

@@ -201,15 +201,28 @@ class UsdXformOrigin:
         return f"UsdXformOrigin({self.path!r}, {self.prim!r})"
 
     def matrices(self, times) -> np.ndarray:
-        """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4)."""
+        """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4).
+
+        Composed by :func:`.stack.local_rows` from the ops' values (OpenUSD's
+        own interpolation of double samples, ``Get`` for the others) where the
+        stack allows, bit for bit what OpenUSD returns; else OpenUSD per time.
+        """
         from pxr import Tf, Usd, UsdGeom
+
+        from .stack import composable, local_rows, op_values
 
         xf = UsdGeom.Xformable(_stage_of(self).GetPrimAtPath(self.prim))
         if not xf:
             raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
+        times = _times(times)
         with _silenced():  # the reader reported the prim's diagnostics once already
             try:
-                rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
+                ops = xf.GetOrderedXformOps()
+                rows = None
+                if composable(ops):  # each op read or interpolated once, composed as OpenUSD does
+                    rows = local_rows(ops, {op.GetOpName(): op_values(op, times) for op in ops}, len(times))
+                if rows is None:
+                    rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()]
             except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
                 raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
                                    file=self.file, track=self.prim) from None

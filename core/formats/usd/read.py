@@ -52,6 +52,7 @@ from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
 from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
+from .stack import local_rows, op_values  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
 
@@ -104,8 +105,8 @@ def _single_rotate_op(ops):
     return rot[0]
 
 
-def _authored_euler(op, times, rotation, scale, signs):
-    """(euler (n, 3) degrees, order, rotation, scale) of ``op`` at ``times`` if they give the prim's rotation.
+def _authored_euler(op, values, rotation, scale, signs):
+    """(euler (n, 3) degrees, order, rotation, scale) of ``op``'s ``values`` (:class:`.stack.OpValues`) if they give the prim's rotation.
 
     ``signs`` (n, 3) turn the authored angles into the prim's own rotation
     (:func:`euler_signs`).  The decomposition may have put a mirror on
@@ -115,9 +116,9 @@ def _authored_euler(op, times, rotation, scale, signs):
     scale) when the angles do not reproduce the rotation.
     """
     order = _ROTATE_ORDERS[_op_type(op)]
-    values = np.array([op.Get(t) for t in times], dtype=np.float64)
+    values = values.values
     if order in AXIS_SLOT:
-        euler = np.zeros((len(times), 3))
+        euler = np.zeros((len(values), 3))
         euler[:, AXIS_SLOT[order]] = values.reshape(-1)
     else:
         euler = values.reshape(-1, 3)
@@ -140,30 +141,23 @@ def _authored_euler(op, times, rotation, scale, signs):
     return euler, order, quat_make_continuous(best_r), best_s
 
 
-def _orient_values(ops, times, file: str, path: str) -> dict:
-    """{op name: (n, 4) w-first values or None if blocked at a key} of the orient ops at ``times``.
+def _orient_values(ops, values: dict, times, file: str, path: str) -> dict:
+    """{op name: (n, 4) w-first values or None if blocked at a key} of the orient ops, from ``values``.
 
     A NaN or Inf is refused here, as one in any other op is: OpenUSD
-    normalises an orient quaternion, turning NaN into identity, while in the
-    other ops a NaN reaches the local matrix, which :func:`local_trs` refuses.
+    turns a NaN orient quaternion into identity, while in the other ops a
+    NaN reaches the local matrix, which :func:`local_trs` refuses.
     """
     out = {}
     for op in ops:
         if _op_type(op) != "orient":
             continue
-        values = [op.Get(t) for t in times]
-        if any(q is None for q in values):  # a value block
-            out[op.GetOpName()] = None
-            values = [q for q in values if q is not None]
-            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64).reshape(-1, 4)
-        else:
-            arr = np.array([[q.GetReal(), *q.GetImaginary()] for q in values], dtype=np.float64)
-            out[op.GetOpName()] = arr
-        bad = ~np.isfinite(arr).all(axis=1)
+        got = values[op.GetOpName()]
+        out[op.GetOpName()] = got.values if got.present.all() else None
+        bad = got.present & ~np.isfinite(got.values).all(axis=1)
         if bad.any():
-            when = [t for t, q in zip(times, (op.Get(t) for t in times)) if q is not None]
             raise KeybakeError(f"{op.GetOpName()}: expected finite numbers, got NaN or Inf",
-                               file=file, track=path, time=float(when[int(np.flatnonzero(bad)[0])]))
+                               file=file, track=path, time=float(times[int(np.flatnonzero(bad)[0])]))
     return out
 
 
@@ -201,10 +195,11 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     times, splines = animated_times(ops)
     if not times.size:
         return None
-    orient = _orient_values(ops, times.tolist(), file, path)
-    # One C++ evaluation per key is unavoidable; everything after is one
-    # vectorised decomposition for the whole prim.
-    rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
+    values = {op.GetOpName(): op_values(op, times) for op in ops}  # each op read once, in bulk
+    orient = _orient_values(ops, values, times, file, path)
+    rows = local_rows(ops, values, len(times))  # OpenUSD's matrices, bit for bit, composed with numpy
+    if rows is None:  # an op numpy does not compose (an inverted transform): OpenUSD per key
+        rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
     translation, rotation, scale, sheared = local_trs(rows, file=file, track=path, times=times)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
@@ -212,9 +207,9 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
              file=file, track=path, time=float(times[first]))
     euler = order = None
     rot_op = _single_rotate_op(ops)
-    signs = euler_signs(ops, rot_op, times.tolist()) if rot_op is not None else None
+    signs = euler_signs(ops, rot_op, times.tolist(), values=values) if rot_op is not None else None
     if signs is not None:
-        euler, order, rotation, scale = _authored_euler(rot_op, times.tolist(), rotation, scale, signs)
+        euler, order, rotation, scale = _authored_euler(rot_op, values[rot_op.GetOpName()], rotation, scale, signs)
     rotation = _authored_signs(ops, orient, rotation)
     origin = UsdXformOrigin(source[0], path, file, stage=source[1])  # source: (file path, open stage)
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,

@@ -51,6 +51,8 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 #: Op types :func:`local_rows` composes (``transform`` only when not inverted).
 _COMPOSED = {"translate", "scale", "orient", "transform", "rotateX", "rotateY", "rotateZ"} | {f"rotate{o}" for o in _EULER}
 _GF_MIN_VECTOR_LENGTH = 1e-10
+#: Value types interpolated here as OpenUSD does (the others are read with ``Get`` at each time).
+_INTERPOLATED = {"double3", "quatd", "double", "matrix4d"}
 _acos = np.frompyfunc(math.acos, 1, 1)
 
 
@@ -74,9 +76,9 @@ def _as_rows(vt_values, type_name: str) -> np.ndarray:
     return arr
 
 
-def _layer_samples(attr, times: np.ndarray, type_name: str):
-    """The op's values at ``times`` from its one layer's ``timeSamples`` dictionary, or None where that is not provable."""
-    if attr.GetResolveInfo(Usd.TimeCode(float(times[0]))).GetSource() != Usd.ResolveInfoSourceTimeSamples:
+def _layer_samples(attr, type_name: str):
+    """(stage times (k,), values (k, width), identity offset) of the op's one layer of samples, or None where not provable."""
+    if attr.GetResolveInfo(Usd.TimeCode(float(attr.GetTimeSamples()[0]))).GetSource() != Usd.ResolveInfoSourceTimeSamples:
         return None
     for spec, offset in attr.GetPropertyStackWithLayerOffsets():
         if spec.HasInfo("timeSamples"):
@@ -86,15 +88,16 @@ def _layer_samples(attr, times: np.ndarray, type_name: str):
     else:
         return None
     samples = spec.GetInfo("timeSamples")
-    if len(samples) != len(times):
+    if not samples:
         return None
     stage_times = np.fromiter(samples.keys(), np.float64, len(samples)) * offset.scale + offset.offset
-    if not np.array_equal(stage_times, times):
+    if not np.array_equal(stage_times, np.asarray(attr.GetTimeSamples(), dtype=np.float64)):
         return None
     try:
-        return _as_rows(_VT[type_name](list(samples.values())), type_name)
+        rows = _as_rows(_VT[type_name](list(samples.values())), type_name)
     except (TypeError, ValueError):  # a value block among the samples
         return None
+    return stage_times, rows, offset.IsIdentity()
 
 
 def _per_key(attr, times: np.ndarray, type_name: str) -> OpValues:
@@ -104,6 +107,43 @@ def _per_key(attr, times: np.ndarray, type_name: str) -> OpValues:
     if present.any():
         values[present] = _as_rows(_VT[type_name]([v for v in got if v is not None]), type_name)
     return OpValues(values, present)
+
+
+def _slerp(alpha, q0, q1):
+    """``GfSlerp(alpha, q0, q1)`` of GfQuatd rows (n, 4) w first."""
+    cos = (q0[:, 1] * q1[:, 1] + q0[:, 2] * q1[:, 2] + q0[:, 3] * q1[:, 3]) + q0[:, 0] * q1[:, 0]
+    flip = cos < 0.0
+    cos = np.where(flip, -cos, cos)
+    apart = 1.0 - cos > 0.00001
+    theta = np.where(apart, _acos(np.where(apart, cos, 1.0)).astype(np.float64), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sin = np.sin(theta)
+        s0 = np.where(apart, np.sin((1.0 - alpha) * theta) / sin, 1.0 - alpha)
+        s1 = np.where(apart, np.sin(alpha * theta) / sin, alpha)
+    s1 = np.where(flip, -s1, s1)
+    return s0[:, None] * q0 + s1[:, None] * q1
+
+
+def _interpolated(sample_times, rows, times, type_name: str, held: bool) -> np.ndarray:
+    """OpenUSD's value of double-precision samples at ``times`` (``Usd_Interpolate``, linear or held)."""
+    hi = np.clip(np.searchsorted(sample_times, times, side="right"), 1, len(sample_times) - 1) if len(sample_times) > 1 \
+        else np.zeros(len(times), dtype=np.intp)
+    lo = np.where(times >= sample_times[hi], hi, np.maximum(hi - 1, 0))  # at or past the last sample: hold it
+    lo = np.where(times < sample_times[0], 0, lo)
+    out = rows[lo].copy()
+    lower, upper = sample_times[lo], sample_times[np.minimum(lo + 1, len(sample_times) - 1)]
+    between = (times > lower) & (times < upper)
+    between &= ~(np.abs(upper - lower) <= 1e-6)  # GfIsClose(lower, upper, 1e-6): held
+    if held or not between.any():
+        return out
+    i = np.flatnonzero(between)
+    alpha = (times[i] - lower[i]) / (upper[i] - lower[i])
+    a, b = rows[lo[i]], rows[lo[i] + 1]
+    if type_name.startswith("quat"):
+        out[i] = _slerp(alpha, a, b)
+    else:
+        out[i] = (1 - alpha)[:, None] * a + alpha[:, None] * b
+    return out
 
 
 def op_values(op, times: np.ndarray) -> OpValues:
@@ -117,10 +157,14 @@ def op_values(op, times: np.ndarray) -> OpValues:
             return OpValues(np.full((n, _WIDTH[type_name]), np.nan), np.zeros(n, bool))
         row = _as_rows(_VT[type_name]([value]), type_name)
         return OpValues(np.repeat(row, n, axis=0), np.ones(n, bool))
-    if not attr.HasSpline():
-        rows = _layer_samples(attr, times, type_name)
-        if rows is not None:
+    found = None if attr.HasSpline() else _layer_samples(attr, type_name)
+    if found is not None:
+        sample_times, rows, plain_offset = found
+        if np.array_equal(sample_times, times):
             return OpValues(rows, np.ones(n, bool))
+        if plain_offset and type_name in _INTERPOLATED:
+            held = attr.GetStage().GetInterpolationType() == Usd.InterpolationTypeHeld
+            return OpValues(_interpolated(sample_times, rows, times, type_name, held), np.ones(n, bool))
     return _per_key(attr, times, type_name)
 
 
@@ -234,14 +278,13 @@ def _op_matrix(kind: str, inverse: bool, v: np.ndarray) -> np.ndarray:
     return m
 
 
-def local_rows(ops, values: dict) -> np.ndarray | None:
-    """Row-vector local matrices (n, 4, 4) of ``ops`` from ``values`` {op name: :class:`OpValues`}, or None.
+def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
+    """Row-vector local matrices (n, 4, 4) of ``ops`` from ``values`` {op name: :class:`OpValues` at n times}, or None.
 
     None when the stack holds an op :func:`composable` refuses.
     """
     if not composable(ops):
         return None
-    n = len(next(iter(values.values())).present) if values else 0
     identity = np.eye(4)
     xform = np.broadcast_to(identity, (n, 4, 4)).copy()
     names = [op.GetOpName() for op in ops]
