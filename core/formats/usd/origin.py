@@ -184,11 +184,13 @@ class UsdXformOrigin:
         The file as the user named it, for messages.
     """
 
-    __slots__ = ("path", "prim", "file", "_stage")
+    __slots__ = ("path", "prim", "file", "_stage", "_samples")
 
-    def __init__(self, path: str, prim: str, file: str | None = None, stage=None):
+    def __init__(self, path: str, prim: str, file: str | None = None, stage=None, samples=None):
         self.path, self.prim, self.file = str(path), str(prim), file or str(path)
         self._stage = stage  # the reader's open stage, while this object lives; not pickled
+        # the ops' layer samples the reader read from that stage (:func:`.stack.op_values`); not pickled
+        self._samples = samples if stage is not None and samples is not None else {}
 
     def __getstate__(self):
         return (self.path, self.prim, self.file)
@@ -196,6 +198,7 @@ class UsdXformOrigin:
     def __setstate__(self, state):
         self.path, self.prim, self.file = state
         self._stage = None
+        self._samples = {}
 
     def __repr__(self) -> str:
         return f"UsdXformOrigin({self.path!r}, {self.prim!r})"
@@ -220,7 +223,7 @@ class UsdXformOrigin:
                 ops = xf.GetOrderedXformOps()
                 rows = None
                 if composable(ops):  # each op read or interpolated once, composed as OpenUSD does
-                    rows = local_rows(ops, {op.GetOpName(): op_values(op, times) for op in ops}, len(times))
+                    rows = local_rows(ops, {op.GetOpName(): op_values(op, times, self._samples) for op in ops}, len(times))
                 if rows is None:
                     rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()]
             except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since

@@ -195,7 +195,8 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     times, splines = animated_times(ops)
     if not times.size:
         return None
-    values = {op.GetOpName(): op_values(op, times) for op in ops}  # each op read once, in bulk
+    samples: dict = {}  # each op's layer samples, read once: the origin evaluates from them too
+    values = {op.GetOpName(): op_values(op, times, samples) for op in ops}
     orient = _orient_values(ops, values, times, file, path)
     rows = local_rows(ops, values, len(times))  # OpenUSD's matrices, bit for bit, composed with numpy
     if rows is None:  # an op numpy does not compose (an inverted transform): OpenUSD per key
@@ -211,7 +212,7 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     if signs is not None:
         euler, order, rotation, scale = _authored_euler(rot_op, values[rot_op.GetOpName()], rotation, scale, signs)
     rotation = _authored_signs(ops, orient, rotation)
-    origin = UsdXformOrigin(source[0], path, file, stage=source[1])  # source: (file path, open stage)
+    origin = UsdXformOrigin(source[0], path, file, stage=source[1], samples=samples)  # source: (file path, open stage)
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
                  parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
 

@@ -146,8 +146,13 @@ def _interpolated(sample_times, rows, times, type_name: str, held: bool) -> np.n
     return out
 
 
-def op_values(op, times: np.ndarray) -> OpValues:
-    """``op``'s values at stage ``times`` (n,), read once (see the module notes)."""
+def op_values(op, times: np.ndarray, samples: dict | None = None) -> OpValues:
+    """``op``'s values at stage ``times`` (n,), read once (see the module notes).
+
+    ``samples``: a dict kept by the caller between calls on the same open
+    stage; the op's layer samples are read into it once and reused (the
+    reader fills it, the track's origin evaluates from it).
+    """
     attr = op.GetAttr()
     type_name = str(attr.GetTypeName())
     n = len(times)
@@ -157,7 +162,14 @@ def op_values(op, times: np.ndarray) -> OpValues:
             return OpValues(np.full((n, _WIDTH[type_name]), np.nan), np.zeros(n, bool))
         row = _as_rows(_VT[type_name]([value]), type_name)
         return OpValues(np.repeat(row, n, axis=0), np.ones(n, bool))
-    found = None if attr.HasSpline() else _layer_samples(attr, type_name)
+    if attr.HasSpline():
+        found = None
+    elif samples is not None and op.GetOpName() in samples:
+        found = samples[op.GetOpName()]
+    else:
+        found = _layer_samples(attr, type_name)
+        if samples is not None:
+            samples[op.GetOpName()] = found
     if found is not None:
         sample_times, rows, plain_offset = found
         if np.array_equal(sample_times, times):
