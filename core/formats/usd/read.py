@@ -10,7 +10,11 @@ Reading
   value is ``GetLocalTransformation(t)`` — so pivots, ``!invert!`` ops,
   ``!resetXformStack!``, value blocks (a blocked op contributes nothing) and
   any op order are honoured — transposed to column-vector form and split
-  into T, R, S by :func:`keybake.matrix.trs_from_matrix`.
+  into T, R, S by :func:`keybake.matrix.trs_from_matrix`.  Each op's values
+  are read once per prim, in bulk, and the matrices composed with numpy
+  exactly as OpenUSD composes them (:mod:`.stack`, bit for bit); only a stack
+  numpy does not compose (an inverted ``transform`` op) asks OpenUSD per key.
+  Signs and authored Euler angles come from the values already read.
 * Each track's ``origin`` (:mod:`.origin`) is OpenUSD's own evaluation at
   any time: ``--method source`` and the fidelity check use it.  ``source``
   names the rotation ops and, for splines, ``spline OP (N knots)``.

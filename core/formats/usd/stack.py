@@ -39,6 +39,8 @@ import math
 import numpy as np
 from pxr import Usd, UsdGeom, Vt
 
+from .checks import OP_VALUE_TYPES
+
 __all__ = ["op_values", "local_rows", "composable", "OpValues"]
 
 _VT = {"double3": Vt.Vec3dArray, "float3": Vt.Vec3fArray, "half3": Vt.Vec3hArray,
@@ -133,7 +135,7 @@ def _interpolated(sample_times, rows, times, type_name: str, held: bool) -> np.n
     out = rows[lo].copy()
     lower, upper = sample_times[lo], sample_times[np.minimum(lo + 1, len(sample_times) - 1)]
     between = (times > lower) & (times < upper)
-    between &= ~(np.abs(upper - lower) <= 1e-6)  # GfIsClose(lower, upper, 1e-6): held
+    between &= ~(np.abs(upper - lower) < 1e-6)  # GfIsClose(lower, upper, 1e-6): held
     if held or not between.any():
         return out
     i = np.flatnonzero(between)
@@ -186,7 +188,8 @@ def _op_type(op) -> str:
 
 def composable(ops) -> bool:
     """Whether :func:`local_rows` composes this op stack (else OpenUSD is asked per key)."""
-    return all(_op_type(op) in _COMPOSED and not (_op_type(op) == "transform" and op.IsInverseOp()) for op in ops)
+    return all(_op_type(op) in _COMPOSED and str(op.GetAttr().GetTypeName()) in OP_VALUE_TYPES[_op_type(op)]
+               and not (_op_type(op) == "transform" and op.IsInverseOp()) for op in ops)
 
 
 # --- GfMatrix4d / GfRotation arithmetic, vectorised over keys -----------------------------------
