@@ -53,8 +53,9 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 #: Op types :func:`local_rows` composes (``transform`` only when not inverted).
 _COMPOSED = {"translate", "scale", "orient", "transform", "rotateX", "rotateY", "rotateZ"} | {f"rotate{o}" for o in _EULER}
 _GF_MIN_VECTOR_LENGTH = 1e-10
-#: Value types interpolated here as OpenUSD does (the others are read with ``Get`` at each time).
-_INTERPOLATED = {"double3", "quatd", "double", "matrix4d"}
+#: Value types interpolated here as OpenUSD does, in their own precision (quatf and half ones are read with
+#: ``Get`` at each time).
+_INTERPOLATED = {"double3", "quatd", "double", "matrix4d", "float3", "float"}
 _acos = np.frompyfunc(math.acos, 1, 1)
 
 
@@ -112,7 +113,11 @@ def _per_key(attr, times: np.ndarray, type_name: str) -> OpValues:
 
 
 def _slerp(alpha, q0, q1):
-    """``GfSlerp(alpha, q0, q1)`` of GfQuatd rows (n, 4) w first."""
+    """``GfSlerp(alpha, q0, q1)`` of GfQuatd rows (n, 4) w first.
+
+    (GfQuatf's slerp takes the float ``sinf`` of a float angle, which numpy
+    does not reproduce bit for bit: quatf samples are read with ``Get``.)
+    """
     cos = (q0[:, 1] * q1[:, 1] + q0[:, 2] * q1[:, 2] + q0[:, 3] * q1[:, 3]) + q0[:, 0] * q1[:, 0]
     flip = cos < 0.0
     cos = np.where(flip, -cos, cos)
@@ -123,11 +128,18 @@ def _slerp(alpha, q0, q1):
         s0 = np.where(apart, np.sin((1.0 - alpha) * theta) / sin, 1.0 - alpha)
         s1 = np.where(apart, np.sin(alpha * theta) / sin, alpha)
     s1 = np.where(flip, -s1, s1)
-    return s0[:, None] * q0 + s1[:, None] * q1
+    return _weighted(s0, q0, s1, q1, False)
+
+
+def _weighted(s0, a, s1, b, f32: bool) -> np.ndarray:
+    """``s0 * a + s1 * b`` of Gf vectors (n, k): in float for float vectors (each product rounded to float first)."""
+    if f32:
+        return ((s0[:, None] * a).astype(np.float32) + (s1[:, None] * b).astype(np.float32)).astype(np.float64)
+    return s0[:, None] * a + s1[:, None] * b
 
 
 def _interpolated(sample_times, rows, times, type_name: str, held: bool) -> np.ndarray:
-    """OpenUSD's value of double-precision samples at ``times`` (``Usd_Interpolate``, linear or held)."""
+    """OpenUSD's value of double or float samples at ``times`` (``Usd_Interpolate``, linear or held), in their own precision."""
     hi = np.clip(np.searchsorted(sample_times, times, side="right"), 1, len(sample_times) - 1) if len(sample_times) > 1 \
         else np.zeros(len(times), dtype=np.intp)
     lo = np.where(times >= sample_times[hi], hi, np.maximum(hi - 1, 0))  # at or past the last sample: hold it
@@ -143,8 +155,10 @@ def _interpolated(sample_times, rows, times, type_name: str, held: bool) -> np.n
     a, b = rows[lo[i]], rows[lo[i] + 1]
     if type_name.startswith("quat"):
         out[i] = _slerp(alpha, a, b)
-    else:
-        out[i] = (1 - alpha)[:, None] * a + alpha[:, None] * b
+    elif type_name == "float":  # GfLerp<float>: the sum in double, rounded to float once
+        out[i] = ((1 - alpha)[:, None] * a + alpha[:, None] * b).astype(np.float32)
+    else:  # GfLerp of a Gf vector or matrix: (1 - alpha) * a + alpha * b
+        out[i] = _weighted(1 - alpha, a, alpha, b, type_name == "float3")
     return out
 
 
