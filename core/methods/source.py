@@ -13,9 +13,9 @@ spline's own sloped or looping extrapolation beyond its knots is therefore
 not followed).
 
 Cost: an xformable prim's ops are evaluated in bulk (:mod:`keybake.formats.usd.stack`:
-OpenUSD's own lerp / slerp / held rule applied to the double-precision samples
-the reader already read, ``UsdAttribute.Get`` per sample for splines, float /
-half samples, clips and blocks, the matrices composed bit for bit as
+OpenUSD's own lerp / slerp / held rule applied to the double and float samples
+the reader already read, ``UsdAttribute.Get`` per sample for splines, quatf and
+half samples, scaled layer offsets, clips and blocks, the matrices composed bit for bit as
 ``GetLocalTransformation`` composes them); a stack it does not compose (an
 inverted ``transform`` op) costs one OpenUSD call per sample, as a
 SkelAnimation does (one per sample for all its joints).

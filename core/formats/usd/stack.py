@@ -2,16 +2,21 @@
 
 Reading (:func:`op_values`)
 ---------------------------
-Each op's values at all key times in one pass: a time-sampled op whose
-samples come from one layer (``UsdResolveInfo`` says time samples, the
-strongest spec with a value opinion holds them, no sample is a value
-block) takes them from that spec's ``timeSamples`` dictionary in one call,
-mapped to stage time by the layer offset and converted through the op's
-``Vt`` array type -- 5-10x faster than ``UsdAttribute.Get`` per key, and
-used only when the mapped sample times equal the op's own
-``GetTimeSamples`` and the key times.  Anything else (splines, value clips,
-keys between the op's samples, a block) is read with ``Get`` per key, still
-converted in bulk.  Values are float64, quaternions w first.
+Each op's values at all requested times in one pass.  A time-sampled op
+whose samples come from one layer (``UsdResolveInfo`` says time samples, the
+strongest spec with a value opinion holds them, no sample is a value block,
+the samples mapped by the layer offset are the op's own ``GetTimeSamples``)
+takes them from that spec's ``timeSamples`` dictionary in one call, converted
+through the op's ``Vt`` array type -- 5-10x faster than ``UsdAttribute.Get``
+per key.  At the sample times those are the values; between them (the
+``source`` origin, or a key of another op) double and float samples are
+interpolated as ``Usd_Interpolate`` does (lerp ``(1-a)·lo + a·hi`` in the
+value's own precision, ``GfSlerp`` for quatd, held for a held stage or
+samples within 1e-6, the first / last sample held outside).  Everything else
+(splines, value clips, scaled layer offsets, blocks, quatf and half samples
+between keys) is read with ``Get`` per time, still converted in bulk.
+Values are float64, quaternions w first; ``samples`` lets the reader's
+origin reuse what the reader read.
 
 Composing (:func:`local_rows`)
 ------------------------------
@@ -25,9 +30,10 @@ for ``orient``, degrees to radians, ``sincos``, a normalised quaternion,
 the quaternion-to-matrix formula), three-axis rotates multiply their
 per-axis 3x3 matrices in the op's order, inverses negate angles and
 translations and invert scales as ``UsdGeomXformOp::GetOpTransform`` does.
-``acos`` is glibc's (the one OpenUSD calls) through :mod:`math`: numpy's
-vectorised ``arccos`` differs from it in the last bit for about one value
-in ten, which would change baked bytes.  The result equals OpenUSD's matrix
+``acos`` is the C library's (the one OpenUSD calls) through :mod:`math`
+mapped by ``np.frompyfunc`` (~60 ns a value, boxed): numpy's vectorised
+``arccos`` differs from it in the last bit for about one value in ten,
+which would change baked bytes; numpy's float64 ``sin`` / ``cos`` agree.  The result equals OpenUSD's matrix
 bit for bit on the property tests' random stacks; stacks with an inverted
 ``transform`` op (``GfMatrix4d::GetInverse``) or the single-axis
 translate/scale ops return None: the caller asks OpenUSD per key.
