@@ -85,9 +85,9 @@ def _as_rows(vt_values, type_name: str) -> np.ndarray:
     return arr
 
 
-def _layer_samples(attr, type_name: str):
+def _layer_samples(attr, type_name: str, own: list):
     """(stage times (k,), values (k, width), identity offset) of the op's one layer of samples, or None where not provable."""
-    if attr.GetResolveInfo(Usd.TimeCode(float(attr.GetTimeSamples()[0]))).GetSource() != Usd.ResolveInfoSourceTimeSamples:
+    if attr.GetResolveInfo(Usd.TimeCode(float(own[0]))).GetSource() != Usd.ResolveInfoSourceTimeSamples:
         return None
     for spec, offset in attr.GetPropertyStackWithLayerOffsets():
         if spec.HasInfo("timeSamples"):
@@ -100,13 +100,24 @@ def _layer_samples(attr, type_name: str):
     if not samples:
         return None
     stage_times = np.fromiter(samples.keys(), np.float64, len(samples)) * offset.scale + offset.offset
-    if not np.array_equal(stage_times, np.asarray(attr.GetTimeSamples(), dtype=np.float64)):
+    if not np.array_equal(stage_times, np.asarray(own, dtype=np.float64)):
         return None
     try:
         rows = _as_rows(_VT[type_name](list(samples.values())), type_name)
     except (TypeError, ValueError):  # a value block among the samples
         return None
     return stage_times, rows, offset.IsIdentity()
+
+
+def _samples(attr, type_name: str):
+    """What :func:`op_values` keeps of an op: (sample times, rows, plain offset), (None, default row or None, True), or None."""
+    if attr.HasSpline():
+        return None
+    own = attr.GetTimeSamples()
+    if not own:
+        value = attr.Get()
+        return None, (None if value is None else _as_rows(_VT[type_name]([value]), type_name)), True
+    return _layer_samples(attr, type_name, own)
 
 
 def _per_key(attr, times: np.ndarray, type_name: str) -> OpValues:
@@ -178,27 +189,24 @@ def op_values(op, times: np.ndarray, samples: dict | None = None) -> OpValues:
     attr = op.GetAttr()
     type_name = str(attr.GetTypeName())
     n = len(times)
-    if not attr.HasSpline() and attr.GetNumTimeSamples() == 0:
-        value = attr.Get()  # the default (or nothing), the same at every key
-        if value is None:
-            return OpValues(np.full((n, _WIDTH[type_name]), np.nan), np.zeros(n, bool))
-        row = _as_rows(_VT[type_name]([value]), type_name)
-        return OpValues(np.repeat(row, n, axis=0), np.ones(n, bool))
-    if attr.HasSpline():
-        found = None
-    elif samples is not None and op.GetOpName() in samples:
-        found = samples[op.GetOpName()]
-    else:
-        found = _layer_samples(attr, type_name)
+    name = op.GetOpName()
+    found = samples.get(name, False) if samples is not None else False
+    if found is False:  # not read yet
+        found = _samples(attr, type_name)
         if samples is not None:
-            samples[op.GetOpName()] = found
-    if found is not None:
-        sample_times, rows, plain_offset = found
-        if np.array_equal(sample_times, times):
-            return OpValues(rows, np.ones(n, bool))
-        if plain_offset and type_name in _INTERPOLATED:
-            held = attr.GetStage().GetInterpolationType() == Usd.InterpolationTypeHeld
-            return OpValues(_interpolated(sample_times, rows, times, type_name, held), np.ones(n, bool))
+            samples[name] = found
+    if found is None:  # splines, clips, blocks …: OpenUSD's value at each time
+        return _per_key(attr, times, type_name)
+    sample_times, rows, plain_offset = found
+    if sample_times is None:  # no samples: the default (or nothing), the same at every time
+        if rows is None:
+            return OpValues(np.full((n, _WIDTH[type_name]), np.nan), np.zeros(n, bool))
+        return OpValues(np.repeat(rows, n, axis=0), np.ones(n, bool))
+    if np.array_equal(sample_times, times):
+        return OpValues(rows, np.ones(n, bool))
+    if plain_offset and type_name in _INTERPOLATED:
+        held = attr.GetStage().GetInterpolationType() == Usd.InterpolationTypeHeld
+        return OpValues(_interpolated(sample_times, rows, times, type_name, held), np.ones(n, bool))
     return _per_key(attr, times, type_name)
 
 
