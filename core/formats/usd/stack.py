@@ -214,10 +214,19 @@ def _op_type(op) -> str:
     return str(UsdGeom.XformOp.GetOpTypeToken(op.GetOpType()))
 
 
+def _kinds(ops) -> list:
+    """(type, inverse, value type name, attribute name) of each op, asked of OpenUSD once."""
+    return [(_op_type(op), op.IsInverseOp(), str(op.GetAttr().GetTypeName()), op.GetAttr().GetName()) for op in ops]
+
+
+def _composable(kinds) -> bool:
+    return all(kind in _COMPOSED and type_name in OP_VALUE_TYPES[kind] and not (kind == "transform" and inverse)
+               for kind, inverse, type_name, _ in kinds)
+
+
 def composable(ops) -> bool:
     """Whether :func:`local_rows` composes this op stack (else OpenUSD is asked per key)."""
-    return all(_op_type(op) in _COMPOSED and str(op.GetAttr().GetTypeName()) in OP_VALUE_TYPES[_op_type(op)]
-               and not (_op_type(op) == "transform" and op.IsInverseOp()) for op in ops)
+    return _composable(_kinds(ops))
 
 
 # --- GfMatrix4d / GfRotation arithmetic, vectorised over keys -----------------------------------
@@ -231,19 +240,24 @@ def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Where ``_SetRotateFromQuat`` puts its diagonal, its ``2(a·b + c·r)`` and its ``2(a·b - c·r)`` entries.
+_DIAG = ([0, 1, 2], [0, 1, 2])
+_PLUS = ([0, 2, 1], [1, 0, 2])   # (0,1): x·y + z·r, (2,0): z·x + y·r, (1,2): y·z + x·r
+_MINUS = ([1, 0, 2], [0, 2, 1])  # (1,0): x·y - z·r, (0,2): z·x - y·r, (2,1): y·z - x·r
+
+
 def _quat_matrix(r, i, size: int) -> np.ndarray:
-    """``_SetRotateFromQuat``: rows (n, size, size) of real parts ``r`` (n,) and imaginary parts ``i`` (n, 3)."""
-    x, y, z = i[:, 0], i[:, 1], i[:, 2]
+    """``_SetRotateFromQuat``: rows (n, size, size) of real parts ``r`` (n,) and imaginary parts ``i`` (n, 3).
+
+    The nine entries ``1 - 2(y·y + z·z)``, ``2(x·y + z·r)`` … computed three at a time, each with Gf's own operations.
+    """
+    sq = i * i  # x·x, y·y, z·z
+    products = i[:, [0, 2, 1]] * i[:, [1, 0, 2]]  # x·y, z·x, y·z
+    real = i[:, [2, 1, 0]] * r[:, None]  # z·r, y·r, x·r
     m = np.zeros((len(r), size, size))
-    m[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    m[:, 0, 1] = 2.0 * (x * y + z * r)
-    m[:, 0, 2] = 2.0 * (z * x - y * r)
-    m[:, 1, 0] = 2.0 * (x * y - z * r)
-    m[:, 1, 1] = 1.0 - 2.0 * (z * z + x * x)
-    m[:, 1, 2] = 2.0 * (y * z + x * r)
-    m[:, 2, 0] = 2.0 * (z * x + y * r)
-    m[:, 2, 1] = 2.0 * (y * z - x * r)
-    m[:, 2, 2] = 1.0 - 2.0 * (y * y + x * x)
+    m[:, _DIAG[0], _DIAG[1]] = 1.0 - 2.0 * (sq[:, [1, 2, 1]] + sq[:, [2, 0, 0]])
+    m[:, _PLUS[0], _PLUS[1]] = 2.0 * (products + real)
+    m[:, _MINUS[0], _MINUS[1]] = 2.0 * (products - real)
     if size == 4:
         m[:, 3, 3] = 1.0
     return m
@@ -326,7 +340,8 @@ def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
 
     None when the stack holds an op :func:`composable` refuses.
     """
-    if not composable(ops):
+    kinds = _kinds(ops)
+    if not _composable(kinds):
         return None
     identity = np.eye(4)
     xform = np.broadcast_to(identity, (n, 4, 4)).copy()
@@ -334,12 +349,12 @@ def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
     k = len(ops) - 1
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         while k >= 0:
-            op = ops[k]
-            if k > 0 and ops[k - 1].GetAttr().GetName() == op.GetAttr().GetName() and names[k - 1] != names[k]:
+            kind, inverse, _, attr_name = kinds[k]
+            if k > 0 and kinds[k - 1][3] == attr_name and kinds[k - 1][1] != inverse:
                 k -= 2  # an adjacent op / !invert!op pair cancels
                 continue
             vals = values[names[k]]
-            m = _op_matrix(_op_type(op), op.IsInverseOp(), np.where(vals.present[:, None], vals.values, 0.0))
+            m = _op_matrix(kind, inverse, vals.values if vals.present.all() else np.where(vals.present[:, None], vals.values, 0.0))
             skip = ~vals.present | np.all(m == identity, axis=(1, 2))
             if not skip.all():
                 xform = np.where(skip[:, None, None], xform, _matmul(xform, m))
