@@ -184,11 +184,13 @@ class UsdXformOrigin:
         The file as the user named it, for messages.
     """
 
-    __slots__ = ("path", "prim", "file", "_stage")
+    __slots__ = ("path", "prim", "file", "_stage", "_samples")
 
-    def __init__(self, path: str, prim: str, file: str | None = None, stage=None):
+    def __init__(self, path: str, prim: str, file: str | None = None, stage=None, samples=None):
         self.path, self.prim, self.file = str(path), str(prim), file or str(path)
         self._stage = stage  # the reader's open stage, while this object lives; not pickled
+        # the ops' layer samples the reader read from that stage (:func:`.stack.op_values`); not pickled
+        self._samples = samples if stage is not None and samples is not None else {}
 
     def __getstate__(self):
         return (self.path, self.prim, self.file)
@@ -196,20 +198,34 @@ class UsdXformOrigin:
     def __setstate__(self, state):
         self.path, self.prim, self.file = state
         self._stage = None
+        self._samples = {}
 
     def __repr__(self) -> str:
         return f"UsdXformOrigin({self.path!r}, {self.prim!r})"
 
     def matrices(self, times) -> np.ndarray:
-        """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4)."""
+        """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4).
+
+        Composed by :func:`.stack.local_rows` from the ops' values (OpenUSD's
+        own interpolation of double samples, ``Get`` for the others) where the
+        stack allows, bit for bit what OpenUSD returns; else OpenUSD per time.
+        """
         from pxr import Tf, Usd, UsdGeom
+
+        from .stack import composable, local_rows, op_values
 
         xf = UsdGeom.Xformable(_stage_of(self).GetPrimAtPath(self.prim))
         if not xf:
             raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
+        times = _times(times)
         with _silenced():  # the reader reported the prim's diagnostics once already
             try:
-                rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
+                ops = xf.GetOrderedXformOps()
+                rows = None
+                if composable(ops):  # each op read or interpolated once, composed as OpenUSD does
+                    rows = local_rows(ops, {op.GetOpName(): op_values(op, times, self._samples) for op in ops}, len(times))
+                if rows is None:
+                    rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()]
             except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
                 raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
                                    file=self.file, track=self.prim) from None
