@@ -15,10 +15,9 @@ their input values wherever it is beyond the bound.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_banded
-from scipy.sparse import csr_matrix
 
 from .methods import Keys
+from .methods.spline_support import RaggedBlockTridiagonal
 
 __all__ = ["fit_values", "refine", "fits"]
 
@@ -53,32 +52,34 @@ def fit_values(keys: Keys, keep, fit_tracks) -> Keys:
     ta, tb = keys.times[kept[s]], keys.times[kept[s + 1]]
     u = (keys.times[samples] - ta) / (tb - ta)
     y = np.concatenate([keys.translation[samples], keys.rotation[samples], keys.scale[samples]], axis=1)
-    v = _solve(s, u, y, len(kept))
+    v = _solve(s, u, y, len(kept), track_of[kept])
     translation, rotation, scale = keys.translation.copy(), keys.rotation.copy(), keys.scale.copy()
     translation[kept], scale[kept] = v[:, :3], v[:, 7:]
     rotation[kept] = v[:, 3:7] / np.linalg.norm(v[:, 3:7], axis=1, keepdims=True)
     return Keys(keys.times, translation, rotation, scale, keys.euler, keys.order, keys.offsets, keys.tracks)
 
 
-def _solve(s, u, y, m) -> np.ndarray:
-    """Least-squares values (m, w) of the kept keys: one tridiagonal system (zero between tracks).
+def _solve(s, u, y, m, track_of_kept) -> np.ndarray:
+    """Least-squares values (m, w) of the kept keys: the normal equations, tridiagonal per track.
 
     The design matrix has two entries per sample, ``1 - u`` at key a and
-    ``u`` at key b (sparse; its transpose times ``y`` is the right-hand side).
-    Every kept key is a sample of its own (u = 0, or u = 1 for a track's
-    last), so the diagonal is at least 1: the system is regular.
+    ``u`` at key b; its normal matrix couples only neighbouring kept keys of
+    one track, so each track is one tridiagonal system (solved together,
+    :class:`RaggedBlockTridiagonal`).  Every kept key is a sample of its own
+    (u = 0, or u = 1 for a track's last), so the diagonal is at least 1 and
+    dominates: the systems are regular.
     """
-    n, v = len(u), 1.0 - u
+    v = 1.0 - u
     diag = np.bincount(s, v * v, minlength=m) + np.bincount(s + 1, u * u, minlength=m)
-    off = np.bincount(s, u * v, minlength=m)[:-1]
-    cols = np.empty(2 * n, np.intp)
-    cols[0::2], cols[1::2] = s, s + 1
-    data = np.empty(2 * n)
-    data[0::2], data[1::2] = v, u
-    design = csr_matrix((data, cols, np.arange(0, 2 * n + 1, 2)), shape=(n, m))
-    bands = np.zeros((3, m))
-    bands[0, 1:], bands[1], bands[2, :-1] = off, diag, off
-    return solve_banded((1, 1), bands, design.T @ y)
+    off = np.bincount(s, u * v, minlength=m)  # row r with r + 1 (zero across tracks: a and b share a track)
+    rhs = np.stack([np.bincount(s, v * col, minlength=m) + np.bincount(s + 1, u * col, minlength=m)
+                    for col in y.T], axis=1)
+    lower = np.zeros(m)
+    lower[1:] = off[:-1]
+    starts = np.flatnonzero(np.r_[True, track_of_kept[1:] != track_of_kept[:-1]])
+    sizes = np.diff(np.r_[starts, m])
+    system = RaggedBlockTridiagonal(lower[:, None, None], diag[:, None, None], off[:, None, None], starts, sizes)
+    return system.solve(rhs[:, None, :])[:, 0, :]
 
 
 #: A track whose kept input values are within this share of its budget is exact already: it is not fitted.

@@ -96,3 +96,26 @@ def test_installed_console_script_resamples_the_bundled_example(installed, tmp_p
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(out.read_text())
     assert doc["tracks"][0]["times"] == [0.5 * k for k in range(49)]
+
+
+#: Installed only by the test (or plot) extra: the library must never need them.
+TEST_ONLY = ("scipy", "pytransform3d", "hypothesis", "matplotlib", "distributed", "pytest")
+
+
+def test_the_library_runs_every_method_and_reduce_without_the_test_extras():
+    """`pip install .` does not bring scipy & co.: resampling by every method, reducing and writing USD must
+    not import them (found: the reduce fit imported scipy at `import keybake`)."""
+    code = f"""
+import sys, tempfile, os, keybake
+anim = keybake.load({ARM!r})
+for name in keybake.methods.METHODS:
+    if name != "source":
+        keybake.resample(anim, fps=24, method=name)
+keybake.reduce(keybake.resample(anim, fps=60))
+keybake.save(anim, os.path.join(tempfile.mkdtemp(), "out.usda"))
+import keybake.cli.main
+print(sorted({{m.split('.')[0] for m in sys.modules}} & set({TEST_ONLY!r})))
+"""
+    proc = _py(code)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
