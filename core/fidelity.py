@@ -18,7 +18,11 @@ at a whole number of turns at every quarter point, and would pass unseen.
 
 Tracks without an origin (JSON, whose source defines no interpolation
 beyond keybake's own slerp) are not probed.  ``method="source"`` is exact by
-construction and reported as deviation 0 without probing.
+construction and reported as deviation 0 without probing, and so is a
+track whose origin declares that it plays exactly as the bake's method
+(``origin.plays_as``, e.g. a USD prim of translate / orient / scale ops,
+which OpenUSD lerps and slerps as ``slerp`` does) under held
+extrapolation.
 
 The figures are returned by :func:`measure_fidelity` and stored by the
 resampler in the baked Animation's ``metadata[FIDELITY_KEY]``::
@@ -192,15 +196,17 @@ def measure_fidelity(tracks, method, *, start=None, end=None, extrapolate: str =
     tol = parse_fidelity_tol(tol)
     out = []
     groups: dict = {}
+    name = getattr(method, "name", method)
     for track in tracks:
         if track.origin is None:
             continue
-        groups.setdefault(track.times.tobytes(), []).append(track)
-    for members in groups.values():
+        exact = name == "source" or (extrapolate == "hold" and getattr(track.origin, "plays_as", None) == name)
+        groups.setdefault((exact, track.times.tobytes()), []).append(track)
+    for (exact, _), members in groups.items():
         probes = probe_times(members[0].times, start, end, MAX_PROBED_INTERVALS, _key_change(members))
-        if method == "source" or probes.size == 0:
-            zeros = np.zeros(probes.size if method == "source" else 0)
-            out.extend(_entry(t, probes if method == "source" else zeros, zeros, zeros, zeros, tol) for t in members)
+        if exact or probes.size == 0:  # exact by construction: deviation 0 at every probe, none evaluated
+            zeros = np.zeros(probes.size)
+            out.extend(_entry(t, probes, zeros, zeros, zeros, tol) for t in members)
             continue
         mt, mr, ms, _ = evaluate(members, probes, method=method, extrapolate=extrapolate)
         for j, track in enumerate(members):

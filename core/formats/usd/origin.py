@@ -182,21 +182,25 @@ class UsdXformOrigin:
         The prim path.
     file : str, optional
         The file as the user named it, for messages.
+    plays_as : str, optional
+        The name of the keybake method that plays this prim between its keys
+        exactly as OpenUSD does (:func:`.stack.plays_as_slerp`), or None.
     """
 
-    __slots__ = ("path", "prim", "file", "_stage", "_samples")
+    __slots__ = ("path", "prim", "file", "plays_as", "_stage", "_samples")
 
-    def __init__(self, path: str, prim: str, file: str | None = None, stage=None, samples=None):
+    def __init__(self, path: str, prim: str, file: str | None = None, stage=None, samples=None, plays_as=None):
         self.path, self.prim, self.file = str(path), str(prim), file or str(path)
+        self.plays_as = plays_as
         self._stage = stage  # the reader's open stage, while this object lives; not pickled
         # the ops' layer samples the reader read from that stage (:func:`.stack.op_values`); not pickled
         self._samples = samples if stage is not None and samples is not None else {}
 
     def __getstate__(self):
-        return (self.path, self.prim, self.file)
+        return (self.path, self.prim, self.file, self.plays_as)
 
     def __setstate__(self, state):
-        self.path, self.prim, self.file = state
+        self.path, self.prim, self.file, self.plays_as = state
         self._stage = None
         self._samples = {}
 

@@ -56,7 +56,7 @@ from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
 from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
-from .stack import local_rows, op_values  # noqa: E402
+from .stack import local_rows, op_values, plays_as_slerp  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
 
@@ -216,7 +216,8 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     if signs is not None:
         euler, order, rotation, scale = _authored_euler(rot_op, values[rot_op.GetOpName()], rotation, scale, signs)
     rotation = _authored_signs(ops, orient, rotation)
-    origin = UsdXformOrigin(source[0], path, file, stage=source[1], samples=samples)  # source: (file path, open stage)
+    origin = UsdXformOrigin(source[0], path, file, stage=source[1], samples=samples,  # source: (file path, open stage)
+                            plays_as="slerp" if plays_as_slerp(ops, samples) else None)
     return Track(name=path, times=times, translation=translation, rotation=rotation, scale=scale,
                  parent=parent, euler=euler, euler_order=order, source=_source_text(ops, splines), origin=origin)
 
