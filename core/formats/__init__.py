@@ -26,6 +26,7 @@ from ..selection import prim_globs, track_matches
 from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
 from .bounded import MAX_READ_BYTES, check_readable, read_stream
+from .streams import folder_of, resolving_against
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
            "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output", "check_not_input",
@@ -330,9 +331,10 @@ def _read(path_or_file, fmt: Format, **options) -> Animation:
     if fmt.loads is not None:
         return fmt.loads(data, label, **options)
     # a reader of paths: the stream goes to a temporary file whose extension
-    # says what the bytes are (USD picks text or crate by extension)
+    # says what the bytes are (USD picks text or crate by extension); relative
+    # paths in it resolve as if it were a file in the current folder (streams.py)
     ext = ".usdc" if data.startswith(USDC_MAGIC) and ".usdc" in fmt.extensions else fmt.stdio_extension
-    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp, resolving_against(folder_of(path_or_file)):
         path = os.path.join(tmp, "stdin" + ext)
         with open(path, "wb") as f:
             f.write(data)

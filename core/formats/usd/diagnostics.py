@@ -20,6 +20,7 @@ os.environ.setdefault("USDC_USE_PREAD", "1")
 from pxr import Pcp, Sdf, Tf, Usd, UsdUtils  # noqa: E402
 
 from ...errors import KeybakeError, warn  # noqa: E402
+from ..streams import stream_folder  # noqa: E402
 
 __all__ = ["clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
 
@@ -75,6 +76,25 @@ def warn_once(path: str, file: str, text: str) -> None:
         warn(text, file=file)
 
 
+def _anchored(layer: Sdf.Layer, folder: str) -> Sdf.Layer:
+    """``layer`` with its relative asset paths (sublayers, references, payloads, asset values) made absolute
+    against ``folder``, as if the layer were a file there.
+
+    ``./x`` and ``../x`` are anchored always; a bare ``x.usda`` (which
+    OpenUSD tries next to the layer, then on its search path) only when
+    ``folder/x.usda`` exists.  Absolute paths, URIs and package paths are
+    left alone.
+    """
+    def anchor(asset: str) -> str:
+        if not asset or os.path.isabs(asset) or "://" in asset or asset.startswith("["):
+            return asset
+        candidate = os.path.normpath(os.path.join(folder, asset))
+        return candidate if asset.startswith(("./", "../")) or os.path.exists(candidate.split("[")[0]) else asset
+
+    UsdUtils.ModifyAssetPaths(layer, anchor)
+    return layer
+
+
 def open_stage(path: str, file: str) -> Usd.Stage:
     """Open ``path`` fully loaded; refuse unreadable files and missing sublayers.
 
@@ -89,9 +109,15 @@ def open_stage(path: str, file: str) -> Usd.Stage:
             layer = Sdf.Layer.Find(path)
             if layer is not None:
                 layer.Reload()
-            stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+            folder = stream_folder()
+            if folder is None:
+                stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+            else:  # stdin's temporary copy: its relative asset paths point where the user is
+                layer = layer or Sdf.Layer.FindOrOpen(path)
+                stage = None if layer is None else Usd.Stage.Open(_anchored(layer, folder), Usd.Stage.LoadAll)
         except Tf.ErrorException as exc:
-            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc)}", file=file) from None
+            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc).replace(path, file)}",
+                               file=file) from None
     if stage is None:
         raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=file)
     composition = []

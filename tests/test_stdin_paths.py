@@ -1,0 +1,103 @@
+"""USD read from standard input: relative asset paths resolve against the current folder.
+
+stdin data is copied to a temporary file for OpenUSD; a relative sublayer
+(``@./base.usda@``) used to resolve against that temporary folder, so an
+overlay piped in could not be read.  keybake now resolves it as if the data
+were a file in the current working directory (docs/usd.md).  OpenUSD,
+opening the same layer from a real file in that folder, is the oracle.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom
+from scipy.spatial.transform import Rotation
+
+from errorcases import assert_one_error, run_cli
+
+BASE = """#usda 1.0
+(
+    startTimeCode = 0
+    endTimeCode = 10
+)
+def Xform "W"
+{
+    double3 xformOp:translate.timeSamples = { 0: (0, 0, 0), 10: (10, 2, 0) }
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"""
+
+OVER = """#usda 1.0
+(
+    subLayers = [@SUBLAYER@]
+)
+over "W"
+{
+    double xformOp:rotateZ.timeSamples = { 0: 0, 4: 30, 10: 90 }
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateZ"]
+}
+"""
+
+
+def _scene(folder, sublayer="./base.usda", sub_folder=""):
+    base_dir = folder / sub_folder if sub_folder else folder
+    base_dir.mkdir(parents=True, exist_ok=True)
+    (base_dir / "base.usda").write_text(BASE)
+    (folder / "over.usda").write_text(OVER.replace("SUBLAYER", sublayer))
+    return str(folder / "over.usda")
+
+
+def _oracle(path, t):
+    stage = Usd.Stage.Open(path)
+    return np.array(UsdGeom.Xformable(stage.GetPrimAtPath("/W")).GetLocalTransformation(Usd.TimeCode(t))).T
+
+
+def _matrices(doc):
+    (track,) = doc["tracks"]
+    out = []
+    for t, r, s in zip(track["translation"], track["rotation"], track["scale"]):
+        m = np.eye(4)
+        w, x, y, z = r
+        m[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix() * np.asarray(s)
+        m[:3, 3] = t
+        out.append(m)
+    return track["times"], out
+
+
+@pytest.mark.parametrize("sublayer, sub_folder", [("./base.usda", ""), ("base.usda", ""),
+                                                  ("./lib/base.usda", "lib"), ("lib/base.usda", "lib")])
+@pytest.mark.parametrize("crate", [False, True], ids=["usda", "usdc"])
+def test_an_overlay_on_stdin_resolves_its_relative_sublayer_in_the_current_folder(tmp_path, sublayer, sub_folder,
+                                                                                   crate):
+    over = _scene(tmp_path, sublayer, sub_folder)
+    if crate:
+        Sdf.Layer.FindOrOpen(over).Export(str(tmp_path / "over.usdc"))
+        over = str(tmp_path / "over.usdc")
+    with open(over, "rb") as f:
+        data = f.read()
+    result = run_cli(["resample", "-", "--input-format", "usd", "-o", "-", "--times", "0,3,4,7,10",
+                      "--method", "source"], input=data, cwd=str(tmp_path))
+    assert result.code == 0 and result.stderr == "", result.stderr
+    times, got = _matrices(json.loads(result.stdout))
+    assert times == [0, 3, 4, 7, 10]
+    for t, m in zip(times, got):
+        np.testing.assert_allclose(m, _oracle(over, t), rtol=0, atol=1e-12)
+
+
+def test_stdin_sublayer_missing_from_the_current_folder_is_named_there(tmp_path):
+    over = _scene(tmp_path / "scene")
+    (tmp_path / "elsewhere").mkdir()
+    with open(over, "rb") as f:
+        result = run_cli(["inspect", "-", "--input-format", "usd"], input=f.read(), cwd=str(tmp_path / "elsewhere"))
+    line = assert_one_error(result, "keybake: error: -: ", os.path.join(str(tmp_path / "elsewhere"), "base.usda"))
+    assert "keybake-" not in line  # not the temporary folder stdin was copied to
+
+
+def test_stdin_parse_error_names_stdin_not_the_temporary_copy(tmp_path):
+    result = run_cli(["inspect", "-", "--input-format", "usd"], input=b'#usda 1.0\ndef X "A" { foo }\n',
+                     cwd=str(tmp_path))
+    line = assert_one_error(result, "keybake: error: -: ", "-:2:")
+    assert "keybake-" not in line and "stdin.usda" not in line
