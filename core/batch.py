@@ -256,8 +256,8 @@ def run_job(job, *, strict: bool = False, dry_run: bool = False) -> JobResult:
         result.warnings = [w.message for w in caught if isinstance(w.message, KeybakeWarning)]
         result.ok = True
     except (KeybakeError, KeybakeWarning) as e:
-        if e.param == "allow_empty":  # an empty bake: say which file and what was searched
-            e.with_context(file=str(src))
+        if e.param == "allow_empty":  # an empty bake: say which file (as typed, not the absolute source_path)
+            e.file = str(src)
             if opts.get("select"):
                 e.append(f"; selection: {', '.join(opts['select'])}")
         result.error = e  # a KeybakeWarning under strict: the caller words it

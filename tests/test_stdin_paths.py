@@ -101,3 +101,21 @@ def test_stdin_parse_error_names_stdin_not_the_temporary_copy(tmp_path):
                      cwd=str(tmp_path))
     line = assert_one_error(result, "keybake: error: -: ", "-:2:")
     assert "keybake-" not in line and "stdin.usda" not in line
+
+
+@pytest.mark.parametrize("name, text", [
+    ("empty.usda", '#usda 1.0\ndef Xform "A"\n{\n}\n'),
+    ("empty.json", '{"format": "keybake", "version": 1, "tracks": []}'),
+])
+def test_an_empty_bake_names_the_file_as_typed(tmp_path, name, text):
+    (tmp_path / name).write_text(text)
+    result = run_cli(["resample", name, "-o", "out.json"], cwd=str(tmp_path))
+    line = assert_one_error(result, f"keybake: error: {name}: ", "at least one animated track")
+    assert str(tmp_path) not in line
+
+
+def test_a_usd_syntax_error_names_the_file_as_typed(tmp_path):
+    (tmp_path / "bad.usda").write_text('#usda 1.0\ndef Xform "A" { foo }\n')
+    result = run_cli(["inspect", "bad.usda"], cwd=str(tmp_path))
+    line = assert_one_error(result, "keybake: error: bad.usda: ", "bad.usda:2:")
+    assert str(tmp_path) not in line

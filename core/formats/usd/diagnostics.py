@@ -116,8 +116,8 @@ def open_stage(path: str, file: str) -> Usd.Stage:
                 layer = layer or Sdf.Layer.FindOrOpen(path)
                 stage = None if layer is None else Usd.Stage.Open(_anchored(layer, folder), Usd.Stage.LoadAll)
         except Tf.ErrorException as exc:
-            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc).replace(path, file)}",
-                               file=file) from None
+            text = tf_messages(exc).replace(os.path.abspath(path), file).replace(path, file)
+            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {text}", file=file) from None
     if stage is None:
         raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=file)
     composition = []
