@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from pxr import Sdf, Usd, UsdGeom
 from scipy.spatial.transform import Rotation
 
 from errorcases import assert_one_error, run_cli
+
+GLTF = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures", "gltf")
 
 BASE = """#usda 1.0
 (
@@ -119,3 +122,21 @@ def test_a_usd_syntax_error_names_the_file_as_typed(tmp_path):
     result = run_cli(["inspect", "bad.usda"], cwd=str(tmp_path))
     line = assert_one_error(result, "keybake: error: bad.usda: ", "bad.usda:2:")
     assert str(tmp_path) not in line
+
+
+def test_gltf_on_stdin_reads_its_external_buffer_from_the_current_folder(tmp_path):
+    """``skinned.gltf`` keeps its keys in ``skinned.bin`` beside it; piped in, the .bin is found in the cwd."""
+    import keybake
+
+    for name in ("skinned.gltf", "skinned.bin"):
+        shutil.copy(os.path.join(GLTF, name), tmp_path / name)
+    with open(tmp_path / "skinned.gltf", "rb") as f:
+        result = run_cli(["resample", "-", "--input-format", "gltf", "-o", "-", "--method", "source",
+                          "--times", "0,5,24"], input=f.read(), cwd=str(tmp_path))
+    assert result.code == 0, result.stderr
+    piped = {t["name"]: t for t in json.loads(result.stdout)["tracks"]}
+    by_path = keybake.resample(keybake.load(str(tmp_path / "skinned.gltf")), times=[0, 5, 24], method="source")
+    assert set(piped) == {t.name for t in by_path.tracks}
+    for track in by_path.tracks:
+        np.testing.assert_array_equal(piped[track.name]["rotation"], track.rotation)
+        np.testing.assert_array_equal(piped[track.name]["translation"], track.translation)

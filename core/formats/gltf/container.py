@@ -20,6 +20,7 @@ import urllib.parse
 import numpy as np
 
 from ...errors import KeybakeError
+from ..streams import stream_folder
 
 __all__ = ["Document", "load_document", "COMPONENTS", "WIDTH", "node_names"]
 
@@ -97,7 +98,8 @@ class Document:
                 raise self.error("expected a base64 data URI", f"{where}/uri")
             data = base64.b64decode(body)
         else:
-            file = os.path.join(os.path.dirname(os.path.abspath(self.path)), urllib.parse.unquote(buf.uri))
+            folder = stream_folder() or os.path.dirname(os.path.abspath(self.path))  # stdin: the current folder
+            file = os.path.join(folder, urllib.parse.unquote(buf.uri))
             try:
                 with open(file, "rb") as f:
                     data = f.read()
