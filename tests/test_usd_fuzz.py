@@ -17,7 +17,8 @@ either
   those times (within 1e-9 relative; where OpenUSD's matrix has shear, the
   bake must say "shear dropped" and is compared only where it has none), and
   a ``.usda`` overlay (``--precision double``) whose composed local and
-  world transforms equal the source's, or
+  world transforms equal the source's (within 2e-8: OpenUSD's own orient
+  evaluation loses smaller rotations), or
 * exits 2 with exactly one ``keybake: error: in.usda: /W/P …`` line (no
   traceback, no internal error) naming a bad op when there is one, and no
   output file or temporary left behind; ``inspect`` refuses too.
@@ -261,10 +262,15 @@ def baked_matrices(doc) -> tuple[list, list]:
     return track["times"], out
 
 
-def assert_close(got, want, what):
+#: OpenUSD turns an orient quaternion into a matrix through the angle 2·acos(w): below ~3e-8 rad a
+#: rotation is lost (w rounds to 1), so a written orient is only that close (docs/usd.md, precision limits).
+ORIENT_FLOOR = 2e-8
+
+
+def assert_close(got, want, what, tol=1e-9):
     scale = max(1.0, float(np.max(np.abs(want))))
     err = float(np.max(np.abs(got - want)))
-    assert err <= 1e-9 * scale, f"{what}: bake departs from OpenUSD by {err:g}\n{got}\n{want}"
+    assert err <= tol * scale, f"{what}: bake departs from OpenUSD by {err:g}\n{got}\n{want}"
 
 
 def assert_refusal(result, stack: Stack, out_dir: str, out: str) -> str:
@@ -336,10 +342,23 @@ def _check_stack(stack: Stack, folder: str) -> None:
     out = os.path.join(folder, "out.usda")
     for world in (False, True):
         for t, g, w in zip(times, usd_matrices(out, "/W/P", times, world), usd_matrices(src, "/W/P", times, world)):
-            assert_close(g, w, f"the .usda overlay's {'world' if world else 'local'} transform at {t}")
+            assert_close(g, w, f"the .usda overlay's {'world' if world else 'local'} transform at {t}", ORIENT_FLOOR)
 
 
 @FUZZ
 @given(stack=stacks())
+# found by exploration: a 1e-9 rad rotation, which OpenUSD's orient evaluation of the overlay drops
+@example(stack=Stack(ops=[Op(kind="rotateX", suffix="", type_name="double", default=0.0,
+                             samples={0.0: 5.960464477539063e-08}, inverse=True, with_partner=True)],
+                     reset=None, duplicate=True))
+# found by exploration: every op before a trailing !resetXformStack!, so nothing is animated
+@example(stack=Stack(ops=[Op(kind="translate", suffix="", type_name="double3", default=Gf.Vec3d(0, 0, 0),
+                             samples={0.0: None}, inverse=True, with_partner=True)], reset=3, duplicate=True))
+# a quatf orient under float evaluation, an op listed but never authored, a wrong type
+@example(stack=Stack(ops=[Op(kind="rotateXYZ", suffix="", type_name="float3", samples={0.0: Gf.Vec3f(0, 0, 1)},
+                             inverse=True, with_partner=True)], reset=None, duplicate=True))
+@example(stack=Stack(ops=[Op(kind="rotateYZX", suffix="", type_name="float3", authored=False),
+                          Op(kind="scale", suffix="pivot", type_name="int", samples={1.0: 3}, with_partner=True)],
+                     reset=0, duplicate=False))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
