@@ -14,7 +14,7 @@ import tempfile
 
 from ..errors import KeybakeError
 
-__all__ = ["atomic_output", "check_destination", "oserror", "write_all", "temp_prefix", "NAME_MAX"]
+__all__ = ["atomic_outputs", "atomic_output", "check_destination", "oserror", "write_all", "temp_prefix", "NAME_MAX"]
 
 #: Longest file name (bytes) the temporary name may take: the usual NAME_MAX.
 NAME_MAX = 255
@@ -108,30 +108,59 @@ def atomic_output(final_path: str):
             except OSError as e:
                 raise oserror(e, label) from None
         return
+    with atomic_outputs([final_path]) as (tmp,):
+        yield tmp
+
+
+def _staged(label: str) -> tuple[str, str]:
+    """(temporary file beside the real destination, real destination) of output ``label``."""
     check_destination(label)
-    final_path = os.path.realpath(final_path)
-    folder = os.path.dirname(final_path)
+    final_path = os.path.realpath(label)
     base, ext = os.path.splitext(os.path.basename(final_path))
     try:
-        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(base, ext), suffix=f".keybake-tmp{ext}", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(base, ext), suffix=f".keybake-tmp{ext}",
+                                   dir=os.path.dirname(final_path))
         os.close(fd)
     except OSError as e:
         raise oserror(e, label, "cannot create a file in the output folder") from None
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        if os.path.exists(final_path):
-            with contextlib.suppress(OSError):
-                os.chmod(tmp, os.stat(final_path).st_mode & 0o7777)
-        else:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, final_path)
-    except BaseException as exc:
+    return tmp, final_path
+
+
+def _settle(tmp: str, final_path: str) -> None:
+    """Flush ``tmp`` to disk and give it the destination's permissions (a new file: 0666 minus the umask)."""
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    if os.path.exists(final_path):
         with contextlib.suppress(OSError):
-            os.remove(tmp)
+            os.chmod(tmp, os.stat(final_path).st_mode & 0o7777)
+    else:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+
+
+@contextlib.contextmanager
+def atomic_outputs(final_paths):
+    """Yield one temporary path per regular-file destination; rename them all over only when all were written.
+
+    All or nothing (a mesh sequence, one file per sample): on any
+    exception every temporary file is removed and no destination is
+    touched.  The renames come last, one ``os.replace`` each.
+    """
+    staged: list = []
+    label = None
+    try:
+        for label in final_paths:
+            staged.append(_staged(label))
+        yield [tmp for tmp, _ in staged]
+        for (tmp, final_path), label in zip(staged, final_paths):
+            _settle(tmp, final_path)
+        for (tmp, final_path), label in zip(staged, final_paths):
+            os.replace(tmp, final_path)
+    except BaseException as exc:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                os.remove(tmp)
         if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):
             raise oserror(exc, label) from None
         raise

@@ -6,7 +6,8 @@ enough digits for the last index).  Each file holds every baked ``Mesh`` of
 the stage in **world space** (a mesh sequence has no hierarchy), its
 polygons fan-triangulated.  Prims without faces (curves, points) and prims
 baked as transforms are not in the sequence (reported).  Files are written
-atomically one by one; a failure leaves the files already written.
+all or nothing: every file is staged beside its destination and
+renamed only when all are written (a failure leaves no frame changed).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import re
 import numpy as np
 
 from ..errors import KeybakeError, warn
-from ..formats.atomic import atomic_output, check_destination
+from ..formats.atomic import atomic_outputs, check_destination
 
 __all__ = ["SEQUENCE_EXTENSIONS", "is_sequence", "sequence_paths", "save_sequence"]
 
@@ -98,9 +99,9 @@ def save_sequence(bake, pattern) -> list:
         raise KeybakeError("expected at least one skinned Mesh for a mesh sequence, got none", file=str(pattern))
     offsets = np.cumsum([0] + [len(p[0]) for p, _ in meshes])
     faces = np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
-    for i, target in enumerate(paths):
-        vertices = np.concatenate([p[i] for p, _ in meshes])
-        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-        with atomic_output(target) as tmp:
+    with atomic_outputs(paths) as temps:  # all frames or none: a failure replaces no earlier frame
+        for i, (target, tmp) in enumerate(zip(paths, temps)):
+            vertices = np.concatenate([p[i] for p, _ in meshes])
+            mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
             mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
     return paths
