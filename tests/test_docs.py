@@ -104,6 +104,7 @@ def test_example_top_level_is_read_as_written(example):
     assert anim.frames_per_second == doc["framesPerSecond"]
     assert anim.start_time_code == doc["startTimeCode"] and anim.end_time_code == doc["endTimeCode"]
     assert anim.metadata == {"upAxis": doc["upAxis"], "metersPerUnit": doc["metersPerUnit"]}
+    assert anim.space == doc["space"]
 
 
 def test_example_tracks_are_read_as_the_docs_say(example):

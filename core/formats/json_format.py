@@ -300,6 +300,7 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
             frames_per_second=doc.get("framesPerSecond", doc.get("timeCodesPerSecond", 24.0)),
             start_time_code=doc.get("startTimeCode"), end_time_code=doc.get("endTimeCode"),
             metadata=meta, source_path=None if label == "-" else os.path.abspath(label),
+            space=doc.get("space", "local"),
         )
     except KeybakeError as e:
         raise e.with_context(file=label)

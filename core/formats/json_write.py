@@ -75,6 +75,8 @@ def _pieces(animation: Animation, sparse: bool = False):
     for k in ("upAxis", "metersPerUnit"):
         if k in animation.metadata:
             head[k] = animation.metadata[k]
+    if animation.space != "local":  # world keys read back as local would compose under their prim's ancestors
+        head["space"] = animation.space
     lines = [b'  "' + k.encode() + b'": ' + _scalar(v) for k, v in head.items()]
     if not animation.tracks:
         yield b"{\n" + b",\n".join(lines + [b'  "tracks": []']) + b"\n}\n"

@@ -67,6 +67,9 @@ def _write(animation, tmp_path: str, final_path: str, gltf_interpolation: str) -
     if interp is None:
         raise KeybakeError(f"expected one of {', '.join(INTERPOLATION)}, got {gltf_interpolation!r}",
                            param="gltf_interpolation")
+    if animation.space == "world":  # e.g. a world-space JSON bake: its keys on nodes that keep their parents
+        raise KeybakeError("expected local-space tracks for glTF, got world-space ones (a glTF node's transform "
+                           "is relative to its parent node); write JSON or USD")
     tracks = to_gltf_axes(animation)
     keys = _Keys(animation, tracks, interp)
     source = animation.source_path
