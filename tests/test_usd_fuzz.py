@@ -273,6 +273,12 @@ def assert_close(got, want, what, tol=1e-9):
     assert err <= tol * scale, f"{what}: bake departs from OpenUSD by {err:g}\n{got}\n{want}"
 
 
+def bad_ops(stack: Stack) -> list[str]:
+    """Ops xformOpOrder names whose type OpenUSD does not know, or whose attribute has a wrong value type."""
+    return [op.name for op in stack.ops
+            if op.listed and (op.kind not in RIGHT or (op.authored and not op.well_typed))]
+
+
 def assert_refusal(result, stack: Stack, out_dir: str, out: str) -> str:
     assert "Traceback" not in result.stderr, result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith("keybake: error:")]
@@ -283,9 +289,9 @@ def assert_refusal(result, stack: Stack, out_dir: str, out: str) -> str:
     assert "internal error" not in line, line
     assert line.startswith("keybake: error: in.usda: "), line
     assert "/W/P" in line, line
-    bad = [op.name for op in stack.ops if op.listed and op.authored and not op.well_typed]
+    bad = bad_ops(stack)
     if bad:
-        assert any(name in line for name in bad) or not any(op.kind in RIGHT for op in stack.ops), line
+        assert any(name in line for name in bad), line
     assert not os.path.exists(os.path.join(out_dir, out)), f"{out} written by a failed run"
     assert temp_leftovers(out_dir) == []
     return line
@@ -305,7 +311,7 @@ def _check_stack(stack: Stack, folder: str) -> None:
     times = key_times(stack)
     sample_at = ",".join(repr(t) for t in (times or [0.0]))
     want = usd_matrices(src, "/W/P", times)  # None: OpenUSD itself raises an error
-    typed = all(op.well_typed for op in stack.ops if op.listed and op.authored and op.kind != "bogus")
+    typed = not bad_ops(stack)
     inspect = run_cli(["inspect", "in.usda"], cwd=folder)
     for method in ("source", None):
         extra = ["--method", method] if method else []
@@ -360,5 +366,55 @@ def _check_stack(stack: Stack, folder: str) -> None:
 @example(stack=Stack(ops=[Op(kind="rotateYZX", suffix="", type_name="float3", authored=False),
                           Op(kind="scale", suffix="pivot", type_name="int", samples={1.0: 3}, with_partner=True)],
                      reset=0, duplicate=False))
+# found by exploration: a singular matrix under its !invert! partner gave an internal error (OpenUSD raises)
+@example(stack=Stack(ops=[Op(kind="orient", suffix="", type_name="quatd", samples={4.0: None}, with_partner=True),
+                          Op(kind="transform", suffix="", type_name="matrix4d", with_partner=True,
+                             samples={0.0: Gf.Matrix4d(-0.98, 0.17, -0.13, 0, -0.07, 0.3, -0.98, 0, 0, 0, 0, 0,
+                                                       0, 4.37, 4.85, 1)})],
+                     reset=0, duplicate=False))
+# found by exploration: an unknown op type listed but never authored is refused by its name
+@example(stack=Stack(ops=[Op(kind="translate", suffix="", type_name="int", default=3, authored=False, listed=False,
+                             inverse=True, with_partner=True),
+                          Op(kind="bogus", suffix="", type_name="double3", authored=False, inverse=True)],
+                     reset=None, duplicate=False))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
+
+
+_INVERTED = """#usda 1.0
+def Xform "W"
+{
+    def Xform "P"
+    {
+        matrix4d xformOp:transform.timeSamples = {
+            0: ( (A, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 4, 4, 1) ),
+            10: ( (-1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 4, 4, 1) ) }
+        uniform token[] xformOpOrder = ["!invert!xformOp:transform"]
+    }
+}
+"""
+
+
+def test_an_inverted_op_singular_at_a_key_is_refused_with_prim_op_and_time(tmp_path):
+    """Found by the fuzz test: OpenUSD raises for it, which was an internal error."""
+    from errorcases import assert_one_error
+
+    (tmp_path / "in.usda").write_text(_INVERTED.replace("A", "0"))
+    for args in (["inspect", "in.usda"], ["resample", "in.usda", "-o", "out.json"]):
+        assert_one_error(run_cli(args, cwd=str(tmp_path)),
+                         "keybake: error: in.usda: /W/P: !invert!xformOp:transform t=0: expected an invertible value")
+    assert not os.path.exists(tmp_path / "out.json")
+
+
+def test_an_inverted_op_singular_between_keys_is_refused_by_the_source_method(tmp_path):
+    """1 -> -1 on x: OpenUSD's own lerp of the matrix is singular at t = 5, where --method source evaluates."""
+    from errorcases import assert_one_error
+
+    (tmp_path / "in.usda").write_text(_INVERTED.replace("A", "1"))
+    ok = run_cli(["resample", "in.usda", "-o", "keys.json", "--times", "0,10", "--method", "source"],
+                 cwd=str(tmp_path))
+    assert ok.code == 0, ok.stderr
+    result = run_cli(["resample", "in.usda", "-o", "out.json", "--times", "0,5,10", "--method", "source"],
+                     cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: in.usda: /W/P: !invert!xformOp:transform t=5: ")
+    assert not os.path.exists(tmp_path / "out.json")

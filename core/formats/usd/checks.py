@@ -4,6 +4,9 @@
   attribute of a value type that op accepts, else a KeybakeError naming
   FILE, the prim and the op (OpenUSD itself would post a coding error and
   use identity).
+* :func:`local_matrices` -- ``GetLocalTransformation`` at many times, an
+  op OpenUSD cannot evaluate (a singular ``!invert!`` op) refused with
+  FILE, prim, op and time.
 * :func:`animated_times` -- the union of the ops' time samples and spline
   knot times (``Ts``; layer offsets applied by ``UsdAttribute.GetSpline``),
   plus a description of the splines for ``Track.source``.
@@ -22,7 +25,7 @@ import numpy as np
 
 from ...errors import KeybakeError
 
-__all__ = ["vet_ops", "animated_times", "euler_signs", "op_type_of", "OP_VALUE_TYPES"]
+__all__ = ["vet_ops", "local_matrices", "animated_times", "euler_signs", "op_type_of", "OP_VALUE_TYPES"]
 
 _VEC3 = ("double3", "float3", "half3")
 _SCALAR = ("double", "float", "half")
@@ -79,6 +82,43 @@ def vet_ops(prim, *, file: str) -> None:
         if type_name not in OP_VALUE_TYPES[op_type]:
             raise KeybakeError(f"{op_type} op: expected a value of type {', '.join(OP_VALUE_TYPES[op_type])}, "
                                f"got {type_name or 'no type'}", file=file, where=where)
+
+
+def local_matrices(xf, times, *, file: str, track: str) -> np.ndarray:
+    """Row-vector ``GetLocalTransformation`` of ``xf`` at each of ``times`` (m,) -> (m, 4, 4).
+
+    OpenUSD raises where it cannot evaluate an op (an ``!invert!`` op whose
+    value is singular at that time, authored or interpolated): a
+    KeybakeError naming FILE, the prim, the op and the time instead.
+    """
+    from pxr import Tf, Usd
+
+    try:
+        rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times]
+    except Tf.ErrorException:
+        raise _evaluation_error(xf, times, file, track) from None
+    except Tf.CppException as exc:  # e.g. a .usdc changed or truncated since it was opened (USDC_USE_PREAD)
+        raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
+                           file=file, track=track) from None
+    return np.array(rows, dtype=np.float64).reshape(-1, 4, 4)
+
+
+def _evaluation_error(xf, times, file: str, track: str) -> KeybakeError:
+    """The first (time, op) OpenUSD cannot evaluate, as a KeybakeError (error path only: one op at a time)."""
+    from pxr import Tf, Usd
+
+    from .diagnostics import tf_messages
+
+    for t in times:
+        for op in xf.GetOrderedXformOps():
+            try:
+                op.GetOpTransform(Usd.TimeCode(t))
+            except Tf.ErrorException as exc:
+                text = tf_messages(exc)
+                what = ("expected an invertible value for an inverted op, got a singular one (zero scale)"
+                        if "invert singular" in text else f"expected a value OpenUSD can evaluate, got: {text}")
+                return KeybakeError(what, file=file, track=track, channel=op.GetOpName(), time=float(t))
+    return KeybakeError("expected ops OpenUSD can evaluate, got an error it did not explain", file=file, track=track)
 
 
 def _knot_times(spline) -> np.ndarray:

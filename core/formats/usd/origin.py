@@ -202,18 +202,15 @@ class UsdXformOrigin:
 
     def matrices(self, times) -> np.ndarray:
         """Row-vector ``GetLocalTransformation`` at each of ``times`` (m,) -> (m, 4, 4)."""
-        from pxr import Tf, Usd, UsdGeom
+        from pxr import UsdGeom
+
+        from .checks import local_matrices
 
         xf = UsdGeom.Xformable(_stage_of(self).GetPrimAtPath(self.prim))
         if not xf:
             raise KeybakeError("expected an xformable prim, got none at this path", file=self.file, track=self.prim)
         with _silenced():  # the reader reported the prim's diagnostics once already
-            try:
-                rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in _times(times).tolist()]
-            except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
-                raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
-                                   file=self.file, track=self.prim) from None
-        return np.array(rows, dtype=np.float64).reshape(-1, 4, 4)
+            return local_matrices(xf, _times(times).tolist(), file=self.file, track=self.prim)
 
     def evaluate(self, times):
         """``(translation (m, 3), rotation (m, 4) w first, scale (m, 3))`` as OpenUSD plays them at ``times``."""

@@ -50,7 +50,7 @@ from ...errors import KeybakeError, warn  # noqa: E402
 from ...euler import quat_from_euler  # noqa: E402
 from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
-from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
+from .checks import animated_times, euler_signs, local_matrices, vet_ops  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
@@ -204,7 +204,7 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     orient = _orient_values(ops, times.tolist(), file, path)
     # One C++ evaluation per key is unavoidable; everything after is one
     # vectorised decomposition for the whole prim.
-    rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
+    rows = local_matrices(xf, times.tolist(), file=file, track=path)
     translation, rotation, scale, sheared = local_trs(rows, file=file, track=path, times=times)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
