@@ -140,3 +140,59 @@ def test_gltf_on_stdin_reads_its_external_buffer_from_the_current_folder(tmp_pat
     for track in by_path.tracks:
         np.testing.assert_array_equal(piped[track.name]["rotation"], track.rotation)
         np.testing.assert_array_equal(piped[track.name]["translation"], track.translation)
+
+
+MESH_OVER = """#usda 1.0
+(
+    subLayers = [@./base.usda@]
+)
+over "W"
+{
+    def Mesh "Geo"
+    {
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+    }
+}
+"""
+
+
+@pytest.mark.parametrize("out", ["flat.usda", "flat.usdc"])
+def test_flatten_from_stdin_keeps_the_whole_stage(tmp_path, out):
+    """Found: ``cat scene.usda | keybake resample - -o flat.usda --usd-layout flatten`` dropped the mesh (exit 0)."""
+    (tmp_path / "base.usda").write_text(BASE)
+    (tmp_path / "scene.usda").write_text(MESH_OVER)
+    result = run_cli(["resample", "-", "--input-format", "usd", "-o", out, "--usd-layout", "flatten",
+                      "--times", "0,5,10", "--method", "source"], input=MESH_OVER.encode(), cwd=str(tmp_path))
+    assert result.code == 0 and result.stderr == "", result.stderr
+    flat, src = Usd.Stage.Open(str(tmp_path / out)), Usd.Stage.Open(str(tmp_path / "scene.usda"))
+    assert [str(p.GetPath()) for p in flat.Traverse()] == [str(p.GetPath()) for p in src.Traverse()]
+    assert list(flat.GetPrimAtPath("/W/Geo").GetAttribute("points").Get()) == \
+        list(src.GetPrimAtPath("/W/Geo").GetAttribute("points").Get())
+    for t in (0, 5, 10):
+        np.testing.assert_allclose(_oracle(str(tmp_path / out), t), _oracle(str(tmp_path / "scene.usda"), t),
+                                   rtol=0, atol=1e-12)
+
+
+def test_an_overlay_from_stdin_says_it_holds_only_the_baked_prims(tmp_path):
+    (tmp_path / "base.usda").write_text(BASE)
+    result = run_cli(["resample", "-", "--input-format", "usd", "-o", "over.usda", "--times", "0,10"],
+                     input=MESH_OVER.encode(), cwd=str(tmp_path))
+    assert result.code == 0
+    assert result.stderr.splitlines() == [
+        "keybake: warning: over.usda: the input came from standard input, which a USD overlay cannot sublayer: "
+        "the output holds only the baked prims (use --usd-layout flatten to keep the whole stage, or read the "
+        "input by its path)"]
+    assert Usd.Stage.Open(str(tmp_path / "over.usda")).GetPrimAtPath("/W")
+
+
+def test_a_gltf_from_stdin_says_its_meshes_are_not_in_the_output(tmp_path):
+    for name in ("skinned.gltf", "skinned.bin"):
+        shutil.copy(os.path.join(GLTF, name), tmp_path / name)
+    with open(tmp_path / "skinned.gltf", "rb") as f:
+        result = run_cli(["resample", "-", "--input-format", "gltf", "-o", "out.glb"], input=f.read(),
+                         cwd=str(tmp_path))
+    assert result.code == 0
+    (line,) = result.stderr.splitlines()
+    assert line.startswith("keybake: warning: out.glb: ") and "without its meshes, skins or materials" in line

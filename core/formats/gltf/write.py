@@ -76,6 +76,10 @@ def _write(animation, tmp_path: str, final_path: str, gltf_interpolation: str) -
     if source and os.path.splitext(source)[1].lower() in GLTF_EXTENSIONS and os.path.isfile(source):
         doc, blob = _onto_source(animation, tracks, keys, source, final_path)
     else:
+        if "gltf" in animation.metadata:  # read from a glTF on stdin (or one since deleted): nothing to copy from
+            warn("the glTF asset the animation was read from is not a file here (standard input?): the output "
+                 "holds only the baked nodes, without its meshes, skins or materials; read the asset by its path "
+                 "to keep them", file=final_path)
         doc, blob = _nodes_asset(animation, tracks, keys)
     _dump(doc, blob, tmp_path)
 

@@ -22,7 +22,7 @@ from pxr import Pcp, Sdf, Tf, Usd, UsdUtils  # noqa: E402
 from ...errors import KeybakeError, warn  # noqa: E402
 from ..streams import stream_folder  # noqa: E402
 
-__all__ = ["clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
+__all__ = ["stream_stage", "clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
 
 _PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__(::|_)")
 # The text parser names the PEGTL grammar rule it was matching; users need the place only.
@@ -133,3 +133,20 @@ def open_stage(path: str, file: str) -> Usd.Stage:
             continue
         warn_once(path, file, f"OpenUSD: {text.replace(path, file)}")
     return stage
+
+
+def stream_stage(animation, usd_layout: str, file: str):
+    """The stage an animation was read from when it came from standard input (its tracks' origins keep it
+    open), for ``flatten``; None otherwise.
+
+    An overlay or delta of such an animation has no file to sublayer: it
+    holds only the baked prims, which is said in a warning.
+    """
+    stage = next((getattr(t.origin, "_stage", None) for t in animation.tracks
+                  if getattr(t.origin, "_stage", None) is not None), None)
+    if stage is None or usd_layout == "flatten":
+        return stage
+    warn(f"the input came from standard input, which a USD {usd_layout} cannot sublayer: the output holds only "
+         f"the baked prims (use {{usd_layout}} flatten to keep the whole stage, or read the input by its path)",
+         file=file, mentions=("usd_layout",))
+    return None

@@ -34,7 +34,7 @@ from ...errors import KeybakeError
 from ...model import Animation, Track
 from . import PRECISIONS, USD_EXTENSIONS, USD_LAYOUTS, USD_OPS, USD_WRITE_EXTENSIONS
 from .anchor import asset_text, same_file, sublayer_path
-from .diagnostics import captured_diagnostics, open_stage, tf_messages
+from .diagnostics import captured_diagnostics, open_stage, stream_stage, tf_messages
 from .names import group_tracks, usda_string
 from .ops import OP_SUFFIX, Op, xform_ops
 from .text import default_value, time_samples
@@ -289,6 +289,8 @@ def _write(animation, tmp_path, file, to_stdout, usd_layout, usd_ops, precision,
         raise KeybakeError(f"cannot write {ext or 'files without an extension'}; expected .usda, .usdc or .usd "
                            "(.usdz is read-only)", file=file)
     src = _source_stage(animation)  # delta uses it too: op types, resetXformStack, joint order
+    if src is None:
+        src = stream_stage(animation, usd_layout, file)  # read from stdin: flatten still composes the whole stage
     if src is not None and usd_layout in ("overlay", "delta") and not to_stdout:
         _refuse_source_layers(src, file, usd_layout, file)
     sublayer = None
