@@ -16,9 +16,10 @@ either
 * exits 0 with a bake whose matrices equal ``GetLocalTransformation`` at
   those times (within 1e-9 relative; where OpenUSD's matrix has shear, the
   bake must say "shear dropped" and is compared only where it has none), and
-  a ``.usda`` overlay (``--precision double``) whose composed local and
-  world transforms equal the source's (within 2e-8: OpenUSD's own orient
-  evaluation loses smaller rotations), or
+  a ``.usda`` overlay whose composed local and world transforms equal the
+  source's (``--precision double``: within 2e-8, OpenUSD's own orient
+  evaluation loses smaller rotations; ``float`` or ``source``: 2e-5, or a
+  refusal as below), or
 * exits 2 with exactly one ``keybake: error: in.usda: /W/P …`` line (no
   traceback, no internal error) naming a bad op when there is one, and no
   output file or temporary left behind; ``inspect`` refuses too.
@@ -161,6 +162,7 @@ class Stack:
     ops: list
     reset: int | None  # index in xformOpOrder of !resetXformStack!, or None
     duplicate: bool  # one op listed twice
+    precision: str = "double"  # of the .usda overlay written
 
     def order(self) -> list[str]:
         order = []
@@ -181,7 +183,8 @@ class Stack:
 def stacks(draw):
     ops = draw(st.lists(ops_strategy(), min_size=1, max_size=5, unique_by=lambda o: o.name))
     reset = draw(st.sampled_from([None, None, None, 0, 0, 1, 3]))
-    return Stack(ops=ops, reset=reset, duplicate=draw(st.integers(0, 12)) == 0)
+    return Stack(ops=ops, reset=reset, duplicate=draw(st.integers(0, 12)) == 0,
+                 precision=draw(st.sampled_from(["double", "double", "float", "source"])))
 
 
 # -- the stage and the oracle ----------------------------------------------------------------------------
@@ -341,14 +344,19 @@ def _check_stack(stack: Stack, folder: str) -> None:
         os.remove(os.path.join(folder, "out.json"))
     if any(_sheared(m) for m in want):
         return
-    # double precision: a quatf orient is evaluated by OpenUSD through float (docs/usd.md), 2e-6 off at 1 degree
     result = run_cli(["resample", "in.usda", "-o", "out.usda", "--times", sample_at, "--method", "source",
-                      "--precision", "double"], cwd=folder)
+                      "--precision", stack.precision], cwd=folder)
+    if result.code != 0 and stack.precision != "double":  # e.g. a value beyond float
+        assert_refusal(result, stack, folder, "out.usda")
+        return
     assert result.code == 0, result.stderr
     out = os.path.join(folder, "out.usda")
+    # double: OpenUSD's orient evaluation (ORIENT_FLOOR); float: a quatf orient is evaluated through float
+    # (docs/usd.md), 2.4e-6 off at 1 degree
+    tol = ORIENT_FLOOR if stack.precision == "double" else 2e-5
     for world in (False, True):
         for t, g, w in zip(times, usd_matrices(out, "/W/P", times, world), usd_matrices(src, "/W/P", times, world)):
-            assert_close(g, w, f"the .usda overlay's {'world' if world else 'local'} transform at {t}", ORIENT_FLOOR)
+            assert_close(g, w, f"the .usda overlay's {'world' if world else 'local'} transform at {t}", tol)
 
 
 @FUZZ
