@@ -163,6 +163,20 @@ def _read_curves(doc, chosen, tcps) -> dict:
     return curves
 
 
+def time_codes(seconds: np.ndarray, tcps: float) -> np.ndarray:
+    """Key times (n,) in time codes: ``seconds × tcps``, each snapped to the nearest 1/1000 time code whose
+    float32 seconds are the stored ones.
+
+    glTF stores seconds as float32: a key written at time code 10 (10/24 s)
+    reads back as 9.99999976, which a sample at 10 would fall after.  The
+    snap changes a time by less than the float32 rounding of its seconds.
+    """
+    times = seconds * tcps
+    snapped = np.round(times * 1000.0) / 1000.0
+    same = np.float32(snapped / tcps) == np.float32(seconds)
+    return np.where(same & (np.float32(seconds) == seconds), snapped, times)
+
+
 def _curve(doc, a: int, s: int, path: str, tcps: float, channel_where: str) -> Curve:
     samplers = doc.gltf.animations[a].samplers or []
     if not isinstance(s, int) or not 0 <= s < len(samplers):
@@ -195,7 +209,7 @@ def _curve(doc, a: int, s: int, path: str, tcps: float, channel_where: str) -> C
         a_tan, out, b_tan = out[0::3], out[1::3], out[2::3]
     if path == "rotation":
         out = _unit_rotations(doc, out, sampler.output, where)
-    return Curve(path=path, interpolation=interp, seconds=seconds, times=seconds * tcps, values=out,
+    return Curve(path=path, interpolation=interp, seconds=seconds, times=time_codes(seconds, tcps), values=out,
                  in_tangents=a_tan, out_tangents=b_tan, pointer=where)
 
 
