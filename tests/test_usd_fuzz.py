@@ -18,8 +18,9 @@ either
   bake must say "shear dropped" and is compared only where it has none), and
   a ``.usda`` overlay whose composed local and world transforms equal the
   source's (``--precision double``: within 2e-8, OpenUSD's own orient
-  evaluation loses smaller rotations; ``float`` or ``source``: 2e-5, or a
-  refusal as below), or
+  evaluation loses smaller rotations; ``float`` or ``source``: 1e-3, as
+  OpenUSD evaluates a quatf orient up to 4.9e-4 rad off; or a refusal as
+  below), or
 * exits 2 with exactly one ``keybake: error: in.usda: /W/P …`` line (no
   traceback, no internal error) naming a bad op when there is one, and no
   output file or temporary left behind; ``inspect`` refuses too.
@@ -351,9 +352,9 @@ def _check_stack(stack: Stack, folder: str) -> None:
         return
     assert result.code == 0, result.stderr
     out = os.path.join(folder, "out.usda")
-    # double: OpenUSD's orient evaluation (ORIENT_FLOOR); float: a quatf orient is evaluated through float
-    # (docs/usd.md), 2.4e-6 off at 1 degree
-    tol = ORIENT_FLOOR if stack.precision == "double" else 2e-5
+    # double: OpenUSD's orient evaluation (ORIENT_FLOOR); float: a quatf orient is evaluated through the float
+    # real part, up to 4.9e-4 rad off near identity (docs/usd.md; found by this test at 0.0625 degrees)
+    tol = ORIENT_FLOOR if stack.precision == "double" else 1e-3
     for world in (False, True):
         for t, g, w in zip(times, usd_matrices(out, "/W/P", times, world), usd_matrices(src, "/W/P", times, world)):
             assert_close(g, w, f"the .usda overlay's {'world' if world else 'local'} transform at {t}", tol)
@@ -385,6 +386,9 @@ def _check_stack(stack: Stack, folder: str) -> None:
                              inverse=True, with_partner=True),
                           Op(kind="bogus", suffix="", type_name="double3", authored=False, inverse=True)],
                      reset=None, duplicate=False))
+# found by exploration: 0.0625 degrees written as a quatf orient, which OpenUSD evaluates as 0.056
+@example(stack=Stack(ops=[Op(kind="rotateX", suffix="", type_name="double", default=0.0, samples={0.0: 0.0625},
+                             inverse=True, with_partner=True)], reset=None, duplicate=True, precision="float"))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
 
