@@ -196,3 +196,12 @@ def test_a_gltf_from_stdin_says_its_meshes_are_not_in_the_output(tmp_path):
     assert result.code == 0
     (line,) = result.stderr.splitlines()
     assert line.startswith("keybake: warning: out.glb: ") and "without its meshes, skins or materials" in line
+
+
+@pytest.mark.parametrize("name, what", [("hierarchy.glb", "got binary glTF (.glb) data"),
+                                        ("skinned.gltf", 'got glTF JSON (an "asset" object, no "format")')])
+def test_gltf_on_stdin_without_input_format_is_named(tmp_path, name, what):
+    """Found: a .glb piped in without --input-format gave 'str is not valid UTF-8: surrogates not allowed'."""
+    with open(os.path.join(GLTF, name), "rb") as f:
+        result = run_cli(["inspect", "-"], input=f.read(), cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: -: --input-format: expected keybake JSON, " + what)

@@ -283,6 +283,9 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
+        if "format" not in doc and isinstance(doc.get("asset"), dict):  # a .gltf (JSON) on stdin
+            raise KeybakeError("expected keybake JSON, got glTF JSON (an \"asset\" object, no \"format\")",
+                               param="input_format")
         err = _structure_error(_skeleton(doc))
         if err:
             raise err

@@ -38,6 +38,8 @@ def not_json(data: bytes, label: str) -> KeybakeError | None:
         return KeybakeError("expected keybake JSON, got binary USD (.usdc) data", file=label, param="input_format")
     if head.startswith(b"#usda"):
         return KeybakeError("expected keybake JSON, got USD text (.usda)", file=label, param="input_format")
+    if head.startswith(b"glTF"):  # the GLB container's magic
+        return KeybakeError("expected keybake JSON, got binary glTF (.glb) data", file=label, param="input_format")
     for bom, what in _NOT_JSON:
         if head.startswith(bom):
             return KeybakeError(what, file=label, where="1:1")
