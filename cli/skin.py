@@ -7,6 +7,7 @@ import sys
 import click
 
 import keybake
+from keybake.errors import KeybakeError
 from keybake.formats.atomic import check_destination
 from keybake.methods import METHODS
 from keybake.skin import DEFAULT_BLOCK, SKINNING_CHOICES
@@ -67,6 +68,9 @@ def command(input_path, output, skinning, block, method, report, dry_run, **kw):
     from keybake.skin.write import check_skin_output, save_skin
 
     with session(**kw) as s:
+        if input_path == "-":  # the overlay sublayers INPUT and the meshes are read from its stage: a file
+            raise KeybakeError("expected a USD file path, got standard input (skin reads the stage's meshes and "
+                               "its overlay sublayers INPUT)", file="-")
         check_report(report, [output])
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it

@@ -61,3 +61,11 @@ def test_atomic_outputs_renames_only_when_every_file_was_written(tmp_path):
             with open(tmp, "w") as f:
                 f.write("new")
     assert [open(f).read() for f in finals] == ["new"] * 3
+
+
+def test_skin_refuses_stdin_by_name(tmp_path):
+    """Found: ``cat rig.usda | keybake skin - -o out.usda`` said 'Failed to open layer @-@'."""
+    with open(fixture("dqs.usda"), "rb") as f:
+        result = run_cli(["skin", "-", "-o", "out.usda"], input=f.read(), cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: -: expected a USD file path, got standard input")
+    assert os.listdir(tmp_path) == []
