@@ -389,6 +389,9 @@ def _check_stack(stack: Stack, folder: str) -> None:
 # found by exploration: 0.0625 degrees written as a quatf orient, which OpenUSD evaluates as 0.056
 @example(stack=Stack(ops=[Op(kind="rotateX", suffix="", type_name="double", default=0.0, samples={0.0: 0.0625},
                              inverse=True, with_partner=True)], reset=None, duplicate=True, precision="float"))
+# found by exploration: a half rotateX of 1 degree written (precision source) as a quath orient: identity
+@example(stack=Stack(ops=[Op(kind="rotateX", suffix="", type_name="half", samples={0.0: -1.0}, inverse=True,
+                             with_partner=True)], reset=None, duplicate=True, precision="source"))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
 
@@ -430,3 +433,24 @@ def test_an_inverted_op_singular_between_keys_is_refused_by_the_source_method(tm
                      cwd=str(tmp_path))
     assert_one_error(result, "keybake: error: in.usda: /W/P: !invert!xformOp:transform t=5: ")
     assert not os.path.exists(tmp_path / "out.json")
+
+
+def test_half_angles_are_not_written_as_a_quath_orient(tmp_path):
+    """Found by the fuzz test: ``half xformOp:rotateX`` at 1 degree baked (``--precision source``, the default)
+    into a ``quath`` orient, which OpenUSD evaluates as no rotation at all (20 degrees as 19.96)."""
+    (tmp_path / "in.usda").write_text("""#usda 1.0
+def Xform "W"
+{
+    def Xform "P"
+    {
+        half xformOp:rotateX.timeSamples = { 0: 1, 10: 20 }
+        uniform token[] xformOpOrder = ["xformOp:rotateX", "xformOp:translate"]
+        double3 xformOp:translate = (1, 0, 0)
+    }
+}
+""")
+    result = run_cli(["resample", "in.usda", "-o", "out.usda", "--times", "0,10"], cwd=str(tmp_path))
+    assert result.code == 0, result.stderr
+    src, out = str(tmp_path / "in.usda"), str(tmp_path / "out.usda")
+    for got, want in zip(usd_matrices(out, "/W/P", [0, 10]), usd_matrices(src, "/W/P", [0, 10])):
+        assert_close(got, want, "the overlay of a half rotateX", 1e-5)  # quatf: OpenUSD's float evaluation

@@ -116,7 +116,10 @@ class _Source:
         for t in self.types_of(base):
             if t in _TYPE_OF[kind].values():
                 return PRECISION_OF_TYPE[t]
-        return self.channels.get(channel) or self.widest or "double"
+        p = self.channels.get(channel) or self.widest or "double"
+        # a quath cannot carry what half angles (or halves elsewhere) do: OpenUSD evaluates an orient through its
+        # real part, and a half real part is 1 for every rotation below 2.5 degrees (robust's fuzz find)
+        return "float" if kind == "quat" and p == "half" else p
 
     def has_channel(self, channel: str) -> bool:
         return channel in self.channels
