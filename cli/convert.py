@@ -30,7 +30,7 @@ def command(input_path, output, flatten, parents, input_format, output_format, s
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        check_report(report, [output])
+        check_report(report, [output], [input_path])
         if parents and not dry_run and output != "-":
             make_parents(output)
         if not dry_run:

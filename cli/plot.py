@@ -56,7 +56,7 @@ def command(inputs, output, channels, method, compare_method, fps, parents, inpu
             raise click.UsageError(f"--compare-method: expected one of {', '.join(METHODS)}, got {compare_method!r}")
         if len(inputs) == 2 and compare_method:
             raise click.UsageError("IN2 and --compare-method are exclusive; expected one way to compare")
-        check_report(report, [output])
+        check_report(report, [output], inputs)
         if parents:
             make_parents(output)
         anims = [s.load(p, input_format=input_format, select=select) for p in inputs]

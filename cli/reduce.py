@@ -6,7 +6,7 @@ import json
 import click
 
 import keybake
-from keybake.formats import format_for
+from keybake.formats import check_side_file, format_for
 from keybake.methods import METHODS
 from keybake.reduce import REDUCE_DEFAULTS, SPACES, reduce_with_report
 
@@ -76,9 +76,10 @@ def write_report(path, reduction, *, source: str, output: str | None = None, dry
         fh.write(text)
 
 
-def check_report(report, output) -> None:
+def check_report(report, output, input_path) -> None:
     if report == "-" and output == "-":
         raise click.UsageError("--report - and -o - would both write to stdout; expected a file for one of them")
+    check_side_file(report, inputs=[input_path], outputs=[output])
 
 
 @click.command("reduce", cls=FormatCommand, roles=("input", "output"))
@@ -105,7 +106,7 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        check_report(report, output)
+        check_report(report, output, input_path)
         s.check_output(output, output_format=output_format, inputs=[input_path], force=force)  # before reading
         anim = s.load(input_path, input_format=input_format, select=select)
         rep = reduce_with_report(anim, tolerance=tolerance, shell=shell, method=method, space=space,

@@ -16,7 +16,7 @@ import warnings
 import click
 
 import keybake
-from keybake.formats import atomic_output
+from keybake.formats import atomic_output, check_side_file
 from keybake.report import RunReport
 
 from .session import EXIT_ERROR, fail
@@ -88,10 +88,11 @@ def progress_bar(total: int, *, quiet: bool, unit: str = "file"):
         bar.close()
 
 
-def check_report(report: str | None, outputs) -> None:
-    """``--report -`` and an output on stdout cannot share it."""
+def check_report(report: str | None, outputs, inputs=()) -> None:
+    """``--report -`` and an output on stdout cannot share it; a report file is no input and no output."""
     if report == "-" and any(str(o) == "-" for o in outputs):
         raise click.UsageError("--report - and -o - both write to stdout; expected one of them to name a file")
+    check_side_file(report, inputs=inputs, outputs=outputs)
 
 
 def emit_report(report: RunReport, dest: str | None) -> None:

@@ -104,7 +104,7 @@ def command(inputs, output, flatten, out_dir, parents, jobs, fail_fast, input_fo
     with session(**kw) as s:
         sampling = {k: kw[k] for k in SAMPLING}
         pairs = targets(keybake.expand_inputs(inputs), output, out_dir, input_format, output_format)
-        check_report(report, [dst for _, dst in pairs])
+        check_report(report, [dst for _, dst in pairs], [src for src, _ in pairs])
         if space == "world":
             for _, dst in pairs:
                 check_world_output(dst, output_format)

@@ -71,7 +71,7 @@ def command(input_path, output, skinning, block, method, report, dry_run, **kw):
         if input_path == "-":  # the overlay sublayers INPUT and the meshes are read from its stage: a file
             raise KeybakeError("expected a USD file path, got standard input (skin reads the stage's meshes and "
                                "its overlay sublayers INPUT)", file="-")
-        check_report(report, [output])
+        check_report(report, [output], [input_path])
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it
             check_destination(sequence_paths(output, 1)[0])

@@ -30,7 +30,7 @@ from .streams import folder_of, resolving_against
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
            "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output", "check_not_input",
-           "extension", "MAX_READ_BYTES", "USDC_MAGIC", "BYTES_PER_SAMPLE", "bytes_per_sample"]
+           "extension", "check_side_file", "MAX_READ_BYTES", "USDC_MAGIC", "BYTES_PER_SAMPLE", "bytes_per_sample"]
 
 
 #: The registry: format name -> :class:`Format`, in registration order (live:
@@ -222,6 +222,27 @@ def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: st
         if not force:
             raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
                                "or {force} to replace it", file=str(path), param="force", mentions=("force",))
+
+
+def check_side_file(path, *, inputs=(), outputs=(), param: str = "report") -> None:
+    """Refuse a side file (``--report FILE``) that is one of the inputs or outputs (the same file by any path).
+
+    A report written over an input destroys it; one written over the bake
+    replaces it.  ``force`` does not allow either.  ``"-"`` passes (stdout
+    is checked against ``-o -`` by the commands).
+
+    Raises
+    ------
+    KeybakeError
+        ``file`` = the side file, ``param`` = ``param``.
+    """
+    if path is None or str(path) == "-":
+        return
+    for kind, paths in (("input", inputs), ("output", outputs)):
+        for other in paths:
+            if other is not None and str(other) != "-" and _same_file(str(path), str(other)):
+                raise KeybakeError(f"the report would replace the {kind} {other}; expected another file",
+                                   file=str(path), param=param)
 
 
 def check_output(path: str, format: str | None = None, *, inputs=(), force: bool = False, **options) -> None:
