@@ -5,6 +5,7 @@ import os
 
 import click
 
+from keybake.formats import check_side_file
 from keybake.report import RunReport
 
 from .options import FormatCommand, common_options, input_options, method_option, report_option
@@ -57,6 +58,7 @@ def command(inputs, output, channels, method, compare_method, fps, parents, inpu
         if len(inputs) == 2 and compare_method:
             raise click.UsageError("IN2 and --compare-method are exclusive; expected one way to compare")
         check_report(report, [output], inputs)
+        check_side_file(output, inputs=inputs, param="output", what="the plot")
         if parents:
             make_parents(output)
         anims = [s.load(p, input_format=input_format, select=select) for p in inputs]

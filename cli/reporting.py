@@ -103,6 +103,9 @@ def emit_report(report: RunReport, dest: str | None) -> None:
     if dest == "-":
         click.echo(text, nl=False)
         return
+    # every command that reports checks this before reading (check_report); diff and inspect, which write
+    # nothing else, are checked here, against the files the report names
+    check_side_file(dest, inputs=report.data.get("inputs", ()), outputs=report.data.get("outputs", ()))
     with atomic_output(dest) as tmp:
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(text)

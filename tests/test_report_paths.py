@@ -63,3 +63,20 @@ def test_a_report_beside_the_output_is_written(tmp_path):
     result = run_cli(["resample", "in.json", "-o", "out.json", "--report", "report.json"], cwd=str(tmp_path))
     assert result.code == 0, result.stderr
     assert (tmp_path / "report.json").read_text().startswith("{")
+
+
+@pytest.mark.parametrize("args", [["diff", "in.json", "in.json", "--report", "./in.json"],
+                                  ["inspect", "in.json", "--report", "link.json"]])
+def test_diff_and_inspect_reports_over_an_input_are_refused(tmp_path, args):
+    before = _folder(tmp_path)
+    result = run_cli(args, cwd=str(tmp_path))
+    assert_one_error(result, f"keybake: error: {args[-1]}: --report: the report would replace the input in.json")
+    assert folder_state(tmp_path) == before
+
+
+def test_a_plot_over_its_input_is_refused(tmp_path):
+    (tmp_path / "in.png").write_bytes(doc_bytes(good()))  # a JSON document named .png
+    before = folder_state(tmp_path)
+    result = run_cli(["plot", "in.png", "--input-format", "json", "-o", "in.png"], cwd=str(tmp_path))
+    assert_one_error(result, "keybake: error: in.png: --output: the plot would replace the input in.png")
+    assert folder_state(tmp_path) == before

@@ -224,7 +224,7 @@ def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: st
                                "or {force} to replace it", file=str(path), param="force", mentions=("force",))
 
 
-def check_side_file(path, *, inputs=(), outputs=(), param: str = "report") -> None:
+def check_side_file(path, *, inputs=(), outputs=(), param: str = "report", what: str = "the report") -> None:
     """Refuse a side file (``--report FILE``) that is one of the inputs or outputs (the same file by any path).
 
     A report written over an input destroys it; one written over the bake
@@ -241,7 +241,7 @@ def check_side_file(path, *, inputs=(), outputs=(), param: str = "report") -> No
     for kind, paths in (("input", inputs), ("output", outputs)):
         for other in paths:
             if other is not None and str(other) != "-" and _same_file(str(path), str(other)):
-                raise KeybakeError(f"the report would replace the {kind} {other}; expected another file",
+                raise KeybakeError(f"{what} would replace the {kind} {other}; expected another file",
                                    file=str(path), param=param)
 
 
