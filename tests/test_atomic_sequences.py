@@ -69,3 +69,18 @@ def test_skin_refuses_stdin_by_name(tmp_path):
         result = run_cli(["skin", "-", "-o", "out.usda"], input=f.read(), cwd=str(tmp_path))
     assert_one_error(result, "keybake: error: -: expected a USD file path, got standard input")
     assert os.listdir(tmp_path) == []
+
+
+def test_skin_refuses_an_output_that_is_a_sublayer_of_its_input(tmp_path):
+    """Found: ``keybake skin wrap.usda -o rig.usda`` (wrap sublayers rig) replaced the rig with an overlay
+    sublayering wrap.usda, a cycle; exit 0."""
+    import shutil
+
+    from errorcases import folder_state
+
+    shutil.copy(fixture("dqs.usda"), tmp_path / "rig.usda")
+    (tmp_path / "wrap.usda").write_text("#usda 1.0\n(\n    subLayers = [@./rig.usda@]\n)\n")
+    before = folder_state(tmp_path)
+    result = run_cli(["skin", "wrap.usda", "-o", "rig.usda", "--fps", "5"], cwd=str(tmp_path))
+    _refused(result, "keybake: error: rig.usda: the output is a layer of the input")
+    assert folder_state(tmp_path) == before

@@ -21,6 +21,7 @@ from pxr import Sdf, Tf, UsdGeom
 
 from ..errors import KeybakeError
 from ..formats.atomic import atomic_output, check_destination
+from ..formats.usd.anchor import same_file
 from ..formats.usd.diagnostics import captured_diagnostics, open_stage, tf_messages
 from ..formats.usd.text import time_samples
 from .bake import SkinBake
@@ -107,6 +108,10 @@ def write_skin_overlay(bake: SkinBake, tmp_path, *, final_path=None) -> None:
                            file=final)
     ext = check_skin_output(final)
     stage = open_stage(source, source) if source else None
+    for layer in stage.GetUsedLayers() if stage is not None else ():  # a sublayer of the input, by any path
+        if not layer.anonymous and layer.realPath and same_file(layer.realPath, final):
+            raise KeybakeError(f"the output is a layer of the input ({layer.realPath}): an overlay would sublayer "
+                               "itself; expected another output path", file=final)
     text = overlay_text(bake, _sublayer(source, final) if source else None, stage)
     if ext == ".usda":
         with open(tmp_path, "w", encoding="utf-8") as f:
