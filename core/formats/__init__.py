@@ -212,7 +212,13 @@ def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: st
     if str(path) == "-":
         return
     for src in inputs:
-        if src is None or str(src) == "-" or not _same_file(str(path), str(src)):
+        if src is None or str(src) == "-":
+            continue
+        if not _same_file(str(path), str(src)):
+            layer = _layer_of(str(src), str(path))
+            if layer is None:
+                continue
+            _refuse_layer(str(path), str(src), layer, force, usd_layout)
             continue
         if usd_layout in _NEVER_OVER_INPUT:
             # worded as the USD writer words it (core/formats/usd/write.py), plus force
@@ -222,6 +228,29 @@ def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: st
         if not force:
             raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
                                "or {force} to replace it", file=str(path), param="force", mentions=("force",))
+
+
+def _layer_of(src: str, path: str) -> str | None:
+    """The layer of USD input ``src`` that existing USD file ``path`` is (a sublayer, a reference), or None."""
+    usd = FORMATS.get("usd")
+    if usd is None or extension(path) not in usd.extensions or extension(src) not in usd.extensions:
+        return None
+    if not (os.path.isfile(path) and os.path.isfile(src)):
+        return None  # a new output replaces nothing
+    from .usd.diagnostics import layer_files
+
+    return next((layer for layer in layer_files(src) if _same_file(layer, path)), None)
+
+
+def _refuse_layer(path: str, src: str, layer: str, force: bool, usd_layout: str | None) -> None:
+    """An output over a layer of the input (not its root): as over the input itself, the layer named."""
+    if usd_layout in _NEVER_OVER_INPUT:
+        raise KeybakeError(f"the output is a layer of the input ({layer}): {_NEVER_OVER_INPUT[usd_layout]}; "
+                           "expected another output path (or {usd_layout} flatten {force} to replace it)",
+                           file=path, param="usd_layout", mentions=("usd_layout", "force"))
+    if not force:
+        raise KeybakeError(f"writing would replace {layer}, a layer of the input {src}; expected another output "
+                           "path, or {force} to replace it", file=path, param="force", mentions=("force",))
 
 
 def check_side_file(path, *, inputs=(), outputs=(), param: str = "report", what: str = "the report") -> None:

@@ -8,6 +8,7 @@ cleans them (:func:`clean`) and reports them as ``KeybakeWarning`` s or
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 
@@ -22,7 +23,7 @@ from pxr import Pcp, Sdf, Tf, Usd, UsdUtils  # noqa: E402
 from ...errors import KeybakeError, warn  # noqa: E402
 from ..streams import stream_folder  # noqa: E402
 
-__all__ = ["stream_stage", "clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
+__all__ = ["layer_files", "stream_stage", "clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
 
 _PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__(::|_)")
 # The text parser names the PEGTL grammar rule it was matching; users need the place only.
@@ -150,3 +151,27 @@ def stream_stage(animation, usd_layout: str, file: str):
          f"the baked prims (use {{usd_layout}} flatten to keep the whole stage, or read the input by its path)",
          file=file, mentions=("usd_layout",))
     return None
+
+
+@functools.lru_cache(maxsize=256)
+def _layer_files(real: str, mtime_ns: int) -> tuple:
+    with captured_diagnostics():  # the read reports what is wrong with the file
+        try:
+            layers, _assets, _unresolved = UsdUtils.ComputeAllDependencies(real)
+        except Tf.ErrorException:
+            return ()
+    return tuple(layer.realPath for layer in layers if layer.realPath)
+
+
+def layer_files(path: str) -> tuple:
+    """Real paths of every layer USD file ``path`` is made of (itself, sublayers, references, payloads).
+
+    Cached per file and modification time: a batch checks each of its
+    outputs against every input.
+    """
+    real = os.path.realpath(path)
+    try:
+        mtime = os.stat(real).st_mtime_ns
+    except OSError:
+        return ()
+    return _layer_files(real, mtime)
