@@ -316,7 +316,14 @@ def _check_stack(stack: Stack, folder: str) -> None:
     sample_at = ",".join(repr(t) for t in (times or [0.0]))
     want = usd_matrices(src, "/W/P", times)  # None: OpenUSD itself raises an error
     typed = not bad_ops(stack)
+    # OpenUSD may fail between keys only (a lerped matrix under !invert! passing through singular): the fidelity
+    # check of inspect and of the default method evaluates there and refuses, naming prim, op and time
+    between = [(a + b) / 2 for a, b in zip(times, times[1:])]
+    playable = usd_matrices(src, "/W/P", between) is not None
     inspect = run_cli(["inspect", "in.usda"], cwd=folder)
+    if inspect.code != 0 and want is not None and not playable:
+        assert_refusal(inspect, stack, folder, "out.json")
+        return
     for method in ("source", None):
         extra = ["--method", method] if method else []
         result = run_cli(["resample", "in.usda", "-o", "out.json", "--times", sample_at, "--allow-empty", *extra],
@@ -324,7 +331,7 @@ def _check_stack(stack: Stack, folder: str) -> None:
         if result.code != 0:
             line = assert_refusal(result, stack, folder, "out.json")
             assert inspect.code == 2, f"resample refused ({line}) but inspect exited {inspect.code}"
-            good = typed and times and want is not None and all(_nice(m) for m in want)
+            good = typed and times and want is not None and playable and all(_nice(m) for m in want)
             assert not good, f"refused a good stack: {line}"
             return
         assert want is not None, "baked a stack OpenUSD cannot evaluate"
@@ -392,6 +399,13 @@ def _check_stack(stack: Stack, folder: str) -> None:
 # found by exploration: a half rotateX of 1 degree written (precision source) as a quath orient: identity
 @example(stack=Stack(ops=[Op(kind="rotateX", suffix="", type_name="half", samples={0.0: -1.0}, inverse=True,
                              with_partner=True)], reset=None, duplicate=True, precision="source"))
+# found by exploration: an inverted matrix lerped through singular between keys (only there)
+@example(stack=Stack(ops=[Op(kind="translate", suffix="", type_name="int", authored=False, inverse=True,
+                             with_partner=True),
+                          Op(kind="transform", suffix="", type_name="matrix4d", inverse=True, with_partner=True,
+                             samples={0.0: None, 1.0: Gf.Matrix4d(1, 0, 0, 0, 0, 1, 0, 0.5, 0, 0, 1, 0, 0, 0, 0, 1),
+                                      2.5: Gf.Matrix4d(1, 0, 0, 0, 0, 1, 0, 0.5, 0, 0, -1, 0, 0, 0, 0, 1)})],
+                     reset=None, duplicate=True))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
 
