@@ -75,8 +75,8 @@ def command(input_path, output, skinning, block, space, method, report, dry_run,
 
     with session(**kw) as s:
         if input_path == "-":  # the overlay sublayers INPUT and the meshes are read from its stage: a file
-            raise KeybakeError("expected a USD file path, got standard input (skin reads the stage's meshes and "
-                               "its overlay sublayers INPUT)", file="-")
+            raise KeybakeError("expected a USD or glTF file path, got standard input (skin reads the file's meshes "
+                               "and its overlay sublayers INPUT)", file="-")
         check_report(report, [output], [input_path])
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it

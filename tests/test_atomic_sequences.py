@@ -67,7 +67,7 @@ def test_skin_refuses_stdin_by_name(tmp_path):
     """Found: ``cat rig.usda | keybake skin - -o out.usda`` said 'Failed to open layer @-@'."""
     with open(fixture("dqs.usda"), "rb") as f:
         result = run_cli(["skin", "-", "-o", "out.usda"], input=f.read(), cwd=str(tmp_path))
-    assert_one_error(result, "keybake: error: -: expected a USD file path, got standard input")
+    assert_one_error(result, "keybake: error: -: expected a USD or glTF file path, got standard input")
     assert os.listdir(tmp_path) == []
 
 
