@@ -34,7 +34,17 @@ Explore with::
     KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=3000 \\
         python -m pytest -q -p no:cacheprovider tests/test_usd_fuzz.py
 
-Cases found that way are kept as ``@example``.
+Cases found that way are kept as ``@example``.  What exploration found
+(each fixed or, for OpenUSD's own limits, documented in docs/usd.md):
+an ``!invert!`` op OpenUSD cannot invert gave an internal error (now a
+refusal naming prim, op and time); a half rotate op baked with
+``--precision source`` into a ``quath`` orient that OpenUSD evaluates as no
+rotation below 2.5 degrees (now ``quatf``); OpenUSD's orient evaluation
+loses rotations below ~3e-8 rad (quatd) and is up to 4.9e-4 rad off
+(quatf).  Long runs on the final strategies (all passing)::
+
+    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=3000 ... -k op_stacks   # commit aa2e25c, 6 min 14 s
+    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=2000 ... -k op_stacks   # final commit (see the report)
 """
 from __future__ import annotations
 
