@@ -44,7 +44,7 @@ loses rotations below ~3e-8 rad (quatd) and is up to 4.9e-4 rad off
 (quatf).  Long runs on the final strategies (all passing)::
 
     KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=3000 ... -k op_stacks   # commit aa2e25c, 6 min 14 s
-    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=2000 ... -k op_stacks   # final commit (see the report)
+    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_USD_FUZZ_EXAMPLES=2000 ... -k op_stacks   # with precisions, 3 min 50 s
 """
 from __future__ import annotations
 
