@@ -416,6 +416,13 @@ def _check_stack(stack: Stack, folder: str) -> None:
                              samples={0.0: None, 1.0: Gf.Matrix4d(1, 0, 0, 0, 0, 1, 0, 0.5, 0, 0, 1, 0, 0, 0, 0, 1),
                                       2.5: Gf.Matrix4d(1, 0, 0, 0, 0, 1, 0, 0.5, 0, 0, -1, 0, 0, 0, 0, 1)})],
                      reset=None, duplicate=True))
+# found by exploration after usdread's numpy composer landed: T(NaN)^-1, an unauthored op, T(NaN) baked as
+# identity (OpenUSD pairs op and inverse by their places in xformOpOrder, so its matrix is NaN: refused)
+@example(stack=Stack(ops=[Op(kind="scale", suffix="", type_name="int", default=3, authored=False, inverse=True,
+                             with_partner=True),
+                          Op(kind="translate", suffix="", type_name="double3", default=Gf.Vec3d(0, 0, 0),
+                             samples={0.0: Gf.Vec3d(0, 0, float("nan"))}, inverse=True, with_partner=True)],
+                     reset=None, duplicate=True))
 def test_fuzz_usd_op_stacks(stack):
     check_stack(stack)
 

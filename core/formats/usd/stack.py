@@ -335,13 +335,25 @@ def _op_matrix(kind: str, inverse: bool, v: np.ndarray) -> np.ndarray:
     return m
 
 
+def _order_has_gaps(ops) -> bool:
+    """Whether ``xformOpOrder`` names an op ``ops`` lacks (no attribute): OpenUSD pairs an op with its
+    ``!invert!`` partner by their places in the order, gaps included, so ``T⁻¹, missing, T`` is not a pair
+    there (a NaN in T stays NaN) while it would be one in ``ops`` (robust's fuzz find)."""
+    if not ops:
+        return False
+    tokens = [str(t) for t in (ops[0].GetAttr().GetPrim().GetAttribute("xformOpOrder").Get() or [])]
+    if "!resetXformStack!" in tokens:
+        tokens = tokens[len(tokens) - tokens[::-1].index("!resetXformStack!"):]
+    return len(tokens) != len(ops)
+
+
 def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
     """Row-vector local matrices (n, 4, 4) of ``ops`` from ``values`` {op name: :class:`OpValues` at n times}, or None.
 
     None when the stack holds an op :func:`composable` refuses.
     """
     kinds = _kinds(ops)
-    if not _composable(kinds):
+    if not _composable(kinds) or _order_has_gaps(ops):
         return None
     identity = np.eye(4)
     xform = np.broadcast_to(identity, (n, 4, 4)).copy()
