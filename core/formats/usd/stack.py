@@ -335,16 +335,26 @@ def _op_matrix(kind: str, inverse: bool, v: np.ndarray) -> np.ndarray:
     return m
 
 
-def _order_has_gaps(ops) -> bool:
-    """Whether ``xformOpOrder`` names an op ``ops`` lacks (no attribute): OpenUSD pairs an op with its
-    ``!invert!`` partner by their places in the order, gaps included, so ``T⁻¹, missing, T`` is not a pair
-    there (a NaN in T stays NaN) while it would be one in ``ops`` (robust's fuzz find)."""
+def _split_pairs(ops, kinds) -> bool:
+    """Whether an op and its ``!invert!`` partner, adjacent in ``ops``, have an op without attribute between
+    them in ``xformOpOrder``: OpenUSD pairs them by their places in the order, gaps included, so there they
+    do not cancel (a NaN in T stays NaN) while here they would (robust's fuzz find)."""
     if not ops:
         return False
     tokens = [str(t) for t in (ops[0].GetAttr().GetPrim().GetAttribute("xformOpOrder").Get() or [])]
     if "!resetXformStack!" in tokens:
         tokens = tokens[len(tokens) - tokens[::-1].index("!resetXformStack!"):]
-    return len(tokens) != len(ops)
+    if len(tokens) == len(ops):
+        return False
+    places, j = [], 0
+    for op in ops:  # ops are the order's tokens that have attributes, in order
+        name = op.GetOpName()
+        while j < len(tokens) and tokens[j] != name:
+            j += 1
+        places.append(j)
+        j += 1
+    return any(kinds[k - 1][3] == kinds[k][3] and kinds[k - 1][1] != kinds[k][1] and places[k] - places[k - 1] != 1
+               for k in range(1, len(ops)))
 
 
 def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
@@ -353,7 +363,7 @@ def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
     None when the stack holds an op :func:`composable` refuses.
     """
     kinds = _kinds(ops)
-    if not _composable(kinds) or _order_has_gaps(ops):
+    if not _composable(kinds) or _split_pairs(ops, kinds):
         return None
     identity = np.eye(4)
     xform = np.broadcast_to(identity, (n, 4, 4)).copy()
