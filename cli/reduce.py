@@ -107,7 +107,7 @@ def command(input_path, output, input_format, output_format, select, tolerance, 
     with session(**kw) as s:
         if not output:
             raise click.UsageError("missing -o/--output (use '-' for stdout)")
-        check_report(report, [output])
+        check_report(report, [output], [input_path])
         s.check_output(output, output_format=output_format, inputs=[input_path], force=force)  # before reading
         anim = s.load(input_path, input_format=input_format, select=select)
         started = time.process_time()

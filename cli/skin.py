@@ -74,7 +74,10 @@ def command(input_path, output, skinning, block, space, method, report, dry_run,
     from keybake.skin.write import check_skin_output, save_skin
 
     with session(**kw) as s:
-        check_report(report, [output])
+        if input_path == "-":  # the overlay sublayers INPUT and the meshes are read from its stage: a file
+            raise KeybakeError("expected a USD or glTF file path, got standard input (skin reads the file's meshes "
+                               "and its overlay sublayers INPUT)", file="-")
+        check_report(report, [output], [input_path])
         sequence = is_sequence(output)
         if sequence:  # fail before a long bake, not after it
             check_destination(sequence_paths(output, 1)[0])

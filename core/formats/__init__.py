@@ -26,10 +26,12 @@ from ..selection import prim_globs, track_matches
 from .atomic import atomic_output, check_destination, oserror, write_all
 from .base import Format, Option
 from .bounded import MAX_READ_BYTES, check_readable, read_stream
+from .inputs import check_not_input, check_side_file
+from .streams import folder_of, resolving_against
 
 __all__ = ["Format", "Option", "register", "format_for", "load", "save", "atomic_output", "check_destination",
            "FORMATS", "batch_target", "select_tracks", "resolve_options", "check_output", "check_not_input",
-           "extension", "MAX_READ_BYTES", "USDC_MAGIC", "BYTES_PER_SAMPLE", "bytes_per_sample"]
+           "extension", "check_side_file", "MAX_READ_BYTES", "USDC_MAGIC", "BYTES_PER_SAMPLE", "bytes_per_sample"]
 
 
 #: The registry: format name -> :class:`Format`, in registration order (live:
@@ -178,51 +180,6 @@ def resolve_options(fmt: Format, options: dict, role: str, label: str) -> dict:
     return {**defaults, **options}
 
 
-def _same_file(a: str, b: str) -> bool:
-    """Whether paths ``a`` and ``b`` name one file (symlinks, ``./``, hard links)."""
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:  # one of them does not exist yet
-        return False
-
-
-#: USD layouts that can never be written over their own input, and why.
-_NEVER_OVER_INPUT = {"overlay": "an overlay would sublayer itself",
-                     "delta": "a delta holds only the baked overs and would replace the scene with them"}
-
-
-def check_not_input(path: str, inputs=(), *, force: bool = False, usd_layout: str | None = None) -> None:
-    """Refuse an output that is one of ``inputs`` (the same file by any path), unless ``force``.
-
-    Called before anything is read, by single runs and batches alike (and by
-    :func:`save` with the animation's own source).  A USD overlay or delta
-    over its own input is refused even with ``force``: the overlay would
-    sublayer itself, the delta would replace the scene with its overs (the
-    USD writer refuses both too, for any layer of the input).
-
-    Raises
-    ------
-    KeybakeError
-        ``file`` = the output, ``param="force"`` (or ``"usd_layout"`` for
-        an overlay or delta, which ``force`` cannot allow).
-    """
-    if str(path) == "-":
-        return
-    for src in inputs:
-        if src is None or str(src) == "-" or not _same_file(str(path), str(src)):
-            continue
-        if usd_layout in _NEVER_OVER_INPUT:
-            # worded as the USD writer words it (core/formats/usd/write.py), plus force
-            raise KeybakeError(f"the output is the input: {_NEVER_OVER_INPUT[usd_layout]}; expected another "
-                               "output path (or {usd_layout} flatten {force} to replace the input)",
-                               file=str(path), param="usd_layout", mentions=("usd_layout", "force"))
-        if not force:
-            raise KeybakeError(f"writing would replace the input {src}; expected another output path, "
-                               "or {force} to replace it", file=str(path), param="force", mentions=("force",))
-
-
 def check_output(path: str, format: str | None = None, *, inputs=(), force: bool = False, **options) -> None:
     """Refuse early what :func:`save` would refuse after a long bake.
 
@@ -330,9 +287,10 @@ def _read(path_or_file, fmt: Format, **options) -> Animation:
     if fmt.loads is not None:
         return fmt.loads(data, label, **options)
     # a reader of paths: the stream goes to a temporary file whose extension
-    # says what the bytes are (USD picks text or crate by extension)
+    # says what the bytes are (USD picks text or crate by extension); relative
+    # paths in it resolve as if it were a file in the current folder (streams.py)
     ext = ".usdc" if data.startswith(USDC_MAGIC) and ".usdc" in fmt.extensions else fmt.stdio_extension
-    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="keybake-") as tmp, resolving_against(folder_of(path_or_file)):
         path = os.path.join(tmp, "stdin" + ext)
         with open(path, "wb") as f:
             f.write(data)

@@ -283,6 +283,9 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
+        if "format" not in doc and isinstance(doc.get("asset"), dict):  # a .gltf (JSON) on stdin
+            raise KeybakeError("expected keybake JSON, got glTF JSON (an \"asset\" object, no \"format\")",
+                               param="input_format")
         err = _structure_error(_skeleton(doc))
         if err:
             raise err
@@ -300,6 +303,7 @@ def _animation_from_dict_checked(doc, label: str) -> Animation:
             frames_per_second=doc.get("framesPerSecond", doc.get("timeCodesPerSecond", 24.0)),
             start_time_code=doc.get("startTimeCode"), end_time_code=doc.get("endTimeCode"),
             metadata=meta, source_path=None if label == "-" else os.path.abspath(label),
+            space=doc.get("space", "local"),
         )
     except KeybakeError as e:
         raise e.with_context(file=label)

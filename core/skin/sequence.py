@@ -8,7 +8,8 @@ the stage (or every skinned glTF mesh primitive) in the bake's space —
 skeleton's (``space="skel"``) — its polygons fan-triangulated.  Samples are
 skinned and written in blocks (about ``bake.block`` (sample, vertex) pairs).  Prims without faces (curves, points) and prims
 baked as transforms are not in the sequence (reported).  Files are written
-atomically one by one; a failure leaves the files already written.
+all or nothing: every file is staged beside its destination and
+renamed only when all are written (a failure leaves no frame changed).
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ import re
 import numpy as np
 
 from ..errors import KeybakeError, warn
-from ..formats.atomic import atomic_output, check_destination
+from ..formats.atomic import atomic_outputs, check_destination
 
 __all__ = ["SEQUENCE_EXTENSIONS", "is_sequence", "sequence_paths", "save_sequence"]
 
@@ -112,19 +113,19 @@ def save_sequence(bake, pattern) -> list:
     offsets = np.cumsum([0] + [bake.prims[p].vertices for p, _ in meshes])
     faces = np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
     mesh = None
-    for ss in bake.sample_slices(int(offsets[-1])):
-        block = []
-        for path, _ in meshes:
-            _, pts = next(bake.blocks(path, slices=[ss]))
-            block.append(_world(stage, path, pts, bake.times[ss]) if bake.space == "prim" else pts)
-        vertices = np.concatenate(block, axis=1)
-        for i, target in zip(range(ss.start, ss.stop), paths[ss]):
-            # one Trimesh for the whole sequence: a new one per frame lives in reference cycles
-            # (freed only by the garbage collector), each holding its frame's points
-            if mesh is None:
-                mesh = trimesh.Trimesh(vertices=vertices[i - ss.start], faces=faces, process=False)
-            else:
-                mesh.vertices = vertices[i - ss.start]
-            with atomic_output(target) as tmp:
+    with atomic_outputs(paths) as temps:  # all frames or none: a failure replaces no earlier frame
+        for ss in bake.sample_slices(int(offsets[-1])):
+            block = []
+            for path, _ in meshes:
+                _, pts = next(bake.blocks(path, slices=[ss]))
+                block.append(_world(stage, path, pts, bake.times[ss]) if bake.space == "prim" else pts)
+            vertices = np.concatenate(block, axis=1)
+            for i, target, tmp in zip(range(ss.start, ss.stop), paths[ss], temps[ss]):
+                # one Trimesh for the whole sequence: a new one per frame lives in reference cycles
+                # (freed only by the garbage collector), each holding its frame's points
+                if mesh is None:
+                    mesh = trimesh.Trimesh(vertices=vertices[i - ss.start], faces=faces, process=False)
+                else:
+                    mesh.vertices = vertices[i - ss.start]
                 mesh.export(tmp, file_type=os.path.splitext(target)[1][1:].lower())
     return paths

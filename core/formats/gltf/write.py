@@ -67,12 +67,19 @@ def _write(animation, tmp_path: str, final_path: str, gltf_interpolation: str) -
     if interp is None:
         raise KeybakeError(f"expected one of {', '.join(INTERPOLATION)}, got {gltf_interpolation!r}",
                            param="gltf_interpolation")
+    if animation.space == "world":  # e.g. a world-space JSON bake: its keys on nodes that keep their parents
+        raise KeybakeError("expected local-space tracks for glTF, got world-space ones (a glTF node's transform "
+                           "is relative to its parent node); write JSON or USD")
     tracks = to_gltf_axes(animation)
     keys = _Keys(animation, tracks, interp)
     source = animation.source_path
     if source and os.path.splitext(source)[1].lower() in GLTF_EXTENSIONS and os.path.isfile(source):
         doc, blob = _onto_source(animation, tracks, keys, source, final_path)
     else:
+        if "gltf" in animation.metadata:  # read from a glTF on stdin (or one since deleted): nothing to copy from
+            warn("the glTF asset the animation was read from is not a file here (standard input?): the output "
+                 "holds only the baked nodes, without its meshes, skins or materials; read the asset by its path "
+                 "to keep them", file=final_path)
         doc, blob = _nodes_asset(animation, tracks, keys)
     _dump(doc, blob, tmp_path)
 

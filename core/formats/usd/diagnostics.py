@@ -8,6 +8,7 @@ cleans them (:func:`clean`) and reports them as ``KeybakeWarning`` s or
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 
@@ -20,8 +21,9 @@ os.environ.setdefault("USDC_USE_PREAD", "1")
 from pxr import Pcp, Sdf, Tf, Usd, UsdUtils  # noqa: E402
 
 from ...errors import KeybakeError, warn  # noqa: E402
+from ..streams import stream_folder  # noqa: E402
 
-__all__ = ["clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
+__all__ = ["layer_files", "stream_stage", "clean", "tf_messages", "captured_diagnostics", "open_stage", "warn_once", "forget_warnings"]
 
 _PXR_NOISE = re.compile(r"pxrInternal_v\d+_\d+__pxrReserved__(::|_)")
 # The text parser names the PEGTL grammar rule it was matching; users need the place only.
@@ -75,6 +77,25 @@ def warn_once(path: str, file: str, text: str) -> None:
         warn(text, file=file)
 
 
+def _anchored(layer: Sdf.Layer, folder: str) -> Sdf.Layer:
+    """``layer`` with its relative asset paths (sublayers, references, payloads, asset values) made absolute
+    against ``folder``, as if the layer were a file there.
+
+    ``./x`` and ``../x`` are anchored always; a bare ``x.usda`` (which
+    OpenUSD tries next to the layer, then on its search path) only when
+    ``folder/x.usda`` exists.  Absolute paths, URIs and package paths are
+    left alone.
+    """
+    def anchor(asset: str) -> str:
+        if not asset or os.path.isabs(asset) or "://" in asset or asset.startswith("["):
+            return asset
+        candidate = os.path.normpath(os.path.join(folder, asset))
+        return candidate if asset.startswith(("./", "../")) or os.path.exists(candidate.split("[")[0]) else asset
+
+    UsdUtils.ModifyAssetPaths(layer, anchor)
+    return layer
+
+
 def open_stage(path: str, file: str) -> Usd.Stage:
     """Open ``path`` fully loaded; refuse unreadable files and missing sublayers.
 
@@ -89,9 +110,15 @@ def open_stage(path: str, file: str) -> Usd.Stage:
             layer = Sdf.Layer.Find(path)
             if layer is not None:
                 layer.Reload()
-            stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+            folder = stream_folder()
+            if folder is None:
+                stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+            else:  # stdin's temporary copy: its relative asset paths point where the user is
+                layer = layer or Sdf.Layer.FindOrOpen(path)
+                stage = None if layer is None else Usd.Stage.Open(_anchored(layer, folder), Usd.Stage.LoadAll)
         except Tf.ErrorException as exc:
-            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {tf_messages(exc)}", file=file) from None
+            text = tf_messages(exc).replace(os.path.abspath(path), file).replace(path, file)
+            raise KeybakeError(f"expected a USD file OpenUSD can open, got: {text}", file=file) from None
     if stage is None:
         raise KeybakeError("expected a USD file OpenUSD can open, got one it refused", file=file)
     composition = []
@@ -107,3 +134,44 @@ def open_stage(path: str, file: str) -> Usd.Stage:
             continue
         warn_once(path, file, f"OpenUSD: {text.replace(path, file)}")
     return stage
+
+
+def stream_stage(animation, usd_layout: str, file: str):
+    """The stage an animation was read from when it came from standard input (its tracks' origins keep it
+    open), for ``flatten``; None otherwise.
+
+    An overlay or delta of such an animation has no file to sublayer: it
+    holds only the baked prims, which is said in a warning.
+    """
+    stage = next((getattr(t.origin, "_stage", None) for t in animation.tracks
+                  if getattr(t.origin, "_stage", None) is not None), None)
+    if stage is None or usd_layout == "flatten":
+        return stage
+    warn(f"the input came from standard input, which a USD {usd_layout} cannot sublayer: the output holds only "
+         f"the baked prims (use {{usd_layout}} flatten to keep the whole stage, or read the input by its path)",
+         file=file, mentions=("usd_layout",))
+    return None
+
+
+@functools.lru_cache(maxsize=256)
+def _layer_files(real: str, mtime_ns: int) -> tuple:
+    with captured_diagnostics():  # the read reports what is wrong with the file
+        try:
+            layers, _assets, _unresolved = UsdUtils.ComputeAllDependencies(real)
+        except Tf.ErrorException:
+            return ()
+    return tuple(layer.realPath for layer in layers if layer.realPath)
+
+
+def layer_files(path: str) -> tuple:
+    """Real paths of every layer USD file ``path`` is made of (itself, sublayers, references, payloads).
+
+    Cached per file and modification time: a batch checks each of its
+    outputs against every input.
+    """
+    real = os.path.realpath(path)
+    try:
+        mtime = os.stat(real).st_mtime_ns
+    except OSError:
+        return ()
+    return _layer_files(real, mtime)

@@ -214,7 +214,9 @@ class UsdXformOrigin:
         own interpolation of double samples, ``Get`` for the others) where the
         stack allows, bit for bit what OpenUSD returns; else OpenUSD per time.
         """
-        from pxr import Tf, Usd, UsdGeom
+        from pxr import Tf, UsdGeom
+
+        from .checks import local_matrices
 
         from .stack import composable, local_rows, op_values
 
@@ -228,11 +230,11 @@ class UsdXformOrigin:
                 rows = None
                 if composable(ops):  # each op read or interpolated once, composed as OpenUSD does
                     rows = local_rows(ops, {op.GetOpName(): op_values(op, times, self._samples) for op in ops}, len(times))
-                if rows is None:
-                    rows = [xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()]
             except (Tf.ErrorException, Tf.CppException) as exc:  # the reader vetted the ops; the file changed since
                 raise KeybakeError(f"OpenUSD could not evaluate the local transform: {exc}".splitlines()[0],
                                    file=self.file, track=self.prim) from None
+            if rows is None:  # OpenUSD per time; a singular inverted op refused with prim, op and time
+                rows = local_matrices(xf, times.tolist(), file=self.file, track=self.prim)
         return np.array(rows, dtype=np.float64).reshape(-1, 4, 4)
 
     def evaluate(self, times):

@@ -54,7 +54,7 @@ from ...errors import KeybakeError, warn  # noqa: E402
 from ...euler import quat_from_euler  # noqa: E402
 from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
-from .checks import animated_times, euler_signs, vet_ops  # noqa: E402
+from .checks import animated_times, euler_signs, local_matrices, vet_ops  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
 from .stack import local_rows, op_values, plays_as_slerp  # noqa: E402
 
@@ -204,7 +204,7 @@ def _xform_track(prim, file: str, parent: str | None, source) -> Track | None:
     orient = _orient_values(ops, values, times, file, path)
     rows = local_rows(ops, values, len(times))  # OpenUSD's matrices, bit for bit, composed with numpy
     if rows is None:  # an op numpy does not compose (an inverted transform): OpenUSD per key
-        rows = np.array([xf.GetLocalTransformation(Usd.TimeCode(t)) for t in times.tolist()])
+        rows = local_matrices(xf, times.tolist(), file=file, track=path)  # refuses a singular inverted op
     translation, rotation, scale, sheared = local_trs(rows, file=file, track=path, times=times)
     if np.any(sheared):
         first = int(np.flatnonzero(sheared)[0])
