@@ -200,6 +200,32 @@ class Track:
             object.__setattr__(new, k, v)
         return new
 
+    @classmethod
+    def from_checked(cls, name: str, times, translation, rotation, scale, *, joint: str | None = None,
+                     parent: str | None = None) -> "Track":
+        """A quaternion track from key arrays a reader has already validated in bulk.
+
+        The fast path of a reader that checks all its tracks' keys at once
+        (the JSON reader: every track's times, rows and quaternion lengths
+        in one vectorised pass, then this per track).  The constructor's
+        per-track checks are skipped, so the caller guarantees what they
+        would have found, with nothing to warn about:
+
+        * ``times`` (n,) read-only float64, n >= 1, finite, strictly increasing;
+        * ``translation`` (n, 3), ``rotation`` (n, 4) w first with every
+          length within :data:`UNIT_TOL` of 1 (kept as given, not
+          normalised), ``scale`` (n, 3) without a zero: read-only float64,
+          finite, already broadcast to n rows.
+
+        The result equals ``Track(name, times, translation, rotation, scale,
+        joint=joint, parent=parent)`` with ``source="quaternion"``.
+        """
+        new = object.__new__(cls)
+        new.__dict__.update(name=name, times=times, translation=translation, rotation=rotation, scale=scale,
+                            joint=joint, parent=parent, euler=None, euler_order=None, source="quaternion",
+                            origin=None)
+        return new
+
     def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":
         """A copy carrying new keys (identity, parent and source kept).
 

@@ -31,6 +31,8 @@ from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle
 from .base import Format, Option
 from .bounded import read_path
+from .json_batch import Unusual, build_tracks, resolve
+from .json_numbers import split_numbers
 from .json_text import duplicate_key, not_json, pointer as _pointer, syntax_error
 from .json_write import CONSTANT_TOL, dumps_json, write_json  # noqa: F401 (part of this module's API)
 
@@ -237,11 +239,17 @@ def _track(raw: dict, i: int) -> Track:
     return track
 
 
-def animation_from_dict(doc, label: str = "-") -> Animation:
-    """Build an :class:`Animation` from a parsed keybake JSON document."""
+def animation_from_dict(doc, label: str = "-", *, arrays=None) -> Animation:
+    """Build an :class:`Animation` from a parsed keybake JSON document.
+
+    ``arrays``: the numeric arrays :func:`~keybake.formats.json_numbers.split_numbers`
+    took out of the document (placeholders in ``doc``); their tracks are
+    then checked and built in bulk (:mod:`keybake.formats.json_batch`).
+    Without it every track is converted and checked on its own.
+    """
     with warnings.catch_warnings(record=True) as caught:
         try:
-            anim = _animation_from_dict(doc, label)
+            anim = _animation_from_dict(doc, label, arrays)
         except KeybakeWarning as e:  # --strict
             raise e.with_context(file=label)
     for w in caught:  # re-issue, naming the file
@@ -269,9 +277,9 @@ def _too_deep(doc, limit: int = MAX_DEPTH):
     return None
 
 
-def _animation_from_dict(doc, label: str) -> Animation:
+def _animation_from_dict(doc, label: str, arrays=None) -> Animation:
     try:
-        return _animation_from_dict_checked(doc, label)
+        return _animation_from_dict_checked(doc, label, arrays)
     except RecursionError:
         # absurdly nested input; the schema validator recursed too deep.  Only
         # now pay for a walk of the document to say where.
@@ -279,14 +287,18 @@ def _animation_from_dict(doc, label: str) -> Animation:
                            pointer=_too_deep(doc) or "/") from None
 
 
-def _animation_from_dict_checked(doc, label: str) -> Animation:
+def _animation_from_dict_checked(doc, label: str, arrays=None) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
-        err = _structure_error(_skeleton(doc))
+        if arrays is None:
+            raws, cut = doc.get("tracks"), doc
+        else:
+            raws, cut = resolve(doc, arrays)
+        err = _structure_error(_skeleton(cut))
         if err:
             raise err
-        tracks = [_track(raw, i) for i, raw in enumerate(doc["tracks"])]
+        tracks = [_track(raw, i) for i, raw in enumerate(raws)] if arrays is None else build_tracks(raws, _track)
         seen = {}
         for i, t in enumerate(tracks):
             if t.label in seen:
@@ -319,8 +331,30 @@ def _gc_paused():
             gc.enable()
 
 
-def loads_json(data: bytes, label: str = "-") -> Animation:
-    """Parse keybake JSON bytes; ``label`` names the source in errors."""
+def loads_json(data: bytes, label: str = "-", *, per_track: bool = False) -> Animation:
+    """Parse keybake JSON bytes; ``label`` names the source in errors.
+
+    The numeric arrays are parsed from the bytes by numpy and the tracks
+    checked in bulk (peak memory about the file's size plus its numbers as
+    float64); a document this route does not handle plainly (a backslash, a
+    syntax error, a duplicate key, ...) is read by the per-track route,
+    which ``per_track=True`` forces.  Both give the same tracks, errors and
+    warnings.
+    """
+    if not per_track:
+        with _gc_paused():
+            text, arrays = split_numbers(data)
+            if text is not None:
+                try:
+                    doc = orjson.loads(text)
+                except orjson.JSONDecodeError:
+                    doc = None  # the per-track route words the error (positions in the real text)
+                if doc is not None and duplicate_key(text, doc) is None:
+                    try:
+                        return animation_from_dict(doc, label, arrays=arrays)
+                    except Unusual:
+                        pass
+            del text, arrays
     with _gc_paused():
         try:
             doc = orjson.loads(data)
