@@ -23,6 +23,7 @@ __all__ = ["resolve", "build_tracks", "Unusual"]
 
 #: Keys a plain quaternion track may have.
 _PLAIN = frozenset(("name", "joint", "parent", "times", "translation", "rotation", "scale"))
+_NAMES = frozenset(("name", "joint", "parent"))
 _NUMERIC = ("times", "translation", "rotation", "scale", "axisAngle", "matrix")
 #: Rows checked per numpy pass (bounds the temporaries).
 BLOCK_ROWS = 1 << 20
@@ -35,80 +36,177 @@ class Unusual(Exception):
     """A placeholder where the format has no numeric array: read the document the ordinary way."""
 
 
-def _index(value):
-    if isinstance(value, str) and value[:1] == PLACEHOLDER:
-        return int(value[1:])
-    return None
+def _cut(value):
+    """What the per-track route's skeleton keeps of a track value: two rows of an array or list."""
+    if isinstance(value, np.ndarray):
+        return value[:2].tolist()
+    return value[:2] if isinstance(value, list) else value
+
+
+def _euler(euler, arrays):
+    """(resolved, cut, placeholders) of a track's ``euler`` object."""
+    degrees = euler.get("degrees")
+    if isinstance(degrees, str) and degrees[:1] == PLACEHOLDER:
+        degrees = arrays[int(degrees[1:])]
+        return dict(euler, degrees=degrees), dict(euler, degrees=degrees[:2].tolist()), 1
+    return euler, (dict(euler, degrees=degrees[:2]) if isinstance(degrees, list) else euler), 0
+
+
+def _track(raw, arrays, seen):
+    """(resolved, cut, shape key or None, placeholders) of one track object."""
+    whole, key, found = {}, [], 0
+    for k, v in raw.items():
+        part = None
+        if type(v) is str and v[:1] == PLACEHOLDER and k in _NUMERIC:
+            v = arrays[int(v[1:])]
+            found += 1
+            part = (k, 0)  # a clean array of the key's own shape: valid whatever its numbers
+        elif type(v) is str and v and k in _NAMES:
+            part = (k, 1)  # a non-empty string is all the schema asks of these
+        elif k == "euler" and isinstance(v, dict):
+            v, _, n = _euler(v, arrays)
+            found += n
+        if key is not None:
+            key = None if part is None else key + [part]
+        whole[k] = v
+    key = None if key is None else tuple(key)
+    if key is not None and key in seen:
+        return whole, whole, key, found  # its shape is validated with an earlier track: never looked at
+    if key is not None:
+        seen.add(key)
+    cut = {k: _cut(v) for k, v in whole.items()}
+    if isinstance(raw.get("euler"), dict):
+        cut["euler"] = _euler(raw["euler"], arrays)[1]
+    return whole, cut, key, found
 
 
 def resolve(doc, arrays):
-    """The tracks of ``doc`` with their arrays, and a skeleton document for the schema.
+    """The tracks of ``doc`` with their arrays, a skeleton document for the schema, and shape keys.
 
     Returns
     -------
     tracks : list
         Each track object with every placeholder replaced by its array.
     cut : dict
-        ``doc`` with each array cut to its first two rows as lists (what the
-        schema check of the per-track route sees).
+        The skeleton the per-track route's schema check sees: ``doc`` with
+        each track array cut to two rows, as lists.
+    keys : list
+        Per track, a shape key for the schema check (names and arrays
+        only), or None to let it compute one.
+    plain : list of bool
+        Per track, whether it has only names and clean arrays of times,
+        translation, rotation and scale (see :func:`build_tracks`).
     """
-    found = 0
-    tracks = doc.get("tracks") if isinstance(doc, dict) else None
-    if not isinstance(tracks, list):
-        tracks = []
-    full, cut = [], []
+    tracks = doc.get("tracks")
+    if not isinstance(tracks, list) or not tracks:
+        if arrays:
+            raise Unusual
+        return tracks, doc, None, None
+    full, cut, keys, plain, found, seen = [], [], [], [], 0, set()
     for raw in tracks:
-        if not isinstance(raw, dict):
-            full.append(raw)
-            cut.append(raw)
-            continue
-        whole, two = dict(raw), dict(raw)
-        for key in _NUMERIC:
-            i = _index(raw.get(key))
-            if i is not None:
-                whole[key], two[key] = arrays[i], arrays[i][:2].tolist()
-                found += 1
-        euler = raw.get("euler")
-        i = _index(euler.get("degrees")) if isinstance(euler, dict) else None
-        if i is not None:
-            whole["euler"] = dict(euler, degrees=arrays[i])
-            two["euler"] = dict(euler, degrees=arrays[i][:2].tolist())
-            found += 1
+        if isinstance(raw, dict):
+            whole, two, key, n = _track(raw, arrays, seen)
+        else:
+            whole, two, key, n = raw, raw, None, 0
         full.append(whole)
         cut.append(two)
+        keys.append(key)
+        plain.append(key is not None and "times" in whole and whole.keys() <= _PLAIN)
+        found += n
     if found != len(arrays):
-        raise Unusual
-    return full, (dict(doc, tracks=cut) if isinstance(doc, dict) and "tracks" in doc and tracks else doc)
+        raise Unusual  # a numeric array where the format has none: the per-track route words it
+    return full, dict(doc, tracks=cut), keys, plain
+
+
+def resolve(doc, arrays):
+    """The tracks of ``doc`` with their arrays, a skeleton document for the schema, and shape keys.
+
+    Returns
+    -------
+    tracks : list
+        Each track object with every placeholder replaced by its array.
+    cut : dict
+        The skeleton the per-track route's schema check sees: ``doc`` with
+        each track array cut to two rows, as lists.
+    keys : list
+        Per track, a shape key for the schema check (names and arrays
+        only), or None to let it compute one.
+    plain : list of bool
+        Per track, whether it has only names and clean arrays of times,
+        translation, rotation and scale (see :func:`build_tracks`).
+    """
+    tracks = doc.get("tracks")
+    if not isinstance(tracks, list) or not tracks:
+        if arrays:
+            raise Unusual
+        return tracks, doc, None, None
+    full, cut, keys, plain, found, seen = [], [], [], [], 0, set()
+    for raw in tracks:
+        if isinstance(raw, dict):
+            whole, two, key, n = _track(raw, arrays, seen)
+        else:
+            whole, two, key, n = raw, raw, None, 0
+        full.append(whole)
+        cut.append(two)
+        keys.append(key)
+        plain.append(key is not None and "times" in whole and whole.keys() <= _PLAIN)
+        found += n
+    if found != len(arrays):
+        raise Unusual  # a numeric array where the format has none: the per-track route words it
+    return full, dict(doc, tracks=cut), keys, plain
 
 
 def _plain(raw) -> bool:
     return (raw.keys() <= _PLAIN and isinstance(raw.get("times"), np.ndarray)
-            and all(isinstance(raw.get(k, np.empty(0)), np.ndarray) for k in _DEFAULT))
+            and all(isinstance(raw.get(k, _NONE), np.ndarray) for k in _DEFAULT))
 
 
-def _quiet(group, raws) -> list:
-    """Which tracks of ``group`` (indices into ``raws``, all plain) the per-track checks pass without a word."""
+def _starts(sizes) -> np.ndarray:
+    return np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+
+
+def _group(group, raws) -> dict:
+    """The tracks of ``group`` (indices into ``raws``, all plain) that the per-track checks pass without a word.
+
+    Checked together: times strictly increasing, one row or one per key,
+    quaternion lengths within the unit tolerance, no zero scale.  Single
+    rows and absent channels are broadcast by one ``numpy.repeat`` per channel.
+    """
     times = [raws[i]["times"] for i in group]
-    counts = np.array([t.size for t in times])
-    ok = np.ones(len(group), bool)
-    for k, i in enumerate(group):  # one row or one per key (the shapes are the keys' own)
-        n = times[k].size
-        ok[k] = all(len(raws[i][ch]) in (1, n) for ch in _DEFAULT if ch in raws[i])
-    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    ns = [t.size for t in times]
+    ok = np.array([all(len(raws[i][ch]) in (1, n) for ch in _DEFAULT if ch in raws[i]) for i, n in zip(group, ns)])
+    starts = _starts(ns)
     t = np.concatenate(times)
     back = np.zeros(t.size, bool)
     back[1:] = t[1:] <= t[:-1]
     back[starts] = False  # the first key of each track has no predecessor
     ok &= ~np.logical_or.reduceat(back, starts)
-    for ch, bad_row in (("rotation", _bad_quaternions), ("scale", _zero_rows)):
-        rows = [raws[i][ch] for i in group if ch in raws[i]]
-        if not rows:
-            continue
-        has = np.array([ch in raws[i] for i in group])
-        sizes = np.array([len(r) for r in rows])
-        bad = np.logical_or.reduceat(bad_row(np.concatenate(rows)), np.concatenate(([0], np.cumsum(sizes)[:-1])))
-        ok[has] &= ~bad
-    return ok.tolist()
+    channels = {}
+    for ch, bad_row in (("translation", None), ("rotation", _bad_quaternions), ("scale", _zero_rows)):
+        rows = [raws[i].get(ch) for i in group]
+        given = [r for r in rows if r is not None]
+        if bad_row is not None and given:
+            has = np.array([r is not None for r in rows])
+            ok[has] &= ~np.logical_or.reduceat(bad_row(np.concatenate(given)), _starts([len(r) for r in given]))
+        channels[ch] = _broadcast(rows, ns, _DEFAULT[ch])
+    return {i: Track.from_checked(raws[i]["name"], times[k], channels["translation"][k], channels["rotation"][k],
+                                  channels["scale"][k], joint=raws[i].get("joint"), parent=raws[i].get("parent"))
+            for k, i in enumerate(group) if ok[k]}
+
+
+def _broadcast(rows, ns, default) -> list:
+    """Each track's channel as n rows: given rows as they are, one row or none (the default) repeated."""
+    out = list(rows)
+    short = [k for k, (r, n) in enumerate(zip(rows, ns)) if r is None or (len(r) == 1 and n != 1)]
+    if not short:
+        return out
+    single = np.concatenate([default[None] if rows[k] is None else rows[k] for k in short])
+    counts = [ns[k] for k in short]
+    full = np.repeat(single, counts, axis=0)
+    full.setflags(write=False)
+    for k, at, n in zip(short, _starts(counts).tolist(), counts):
+        out[k] = full[at:at + n]
+    return out
 
 
 def _bad_quaternions(q):
@@ -124,37 +222,21 @@ def _zero_rows(s):
     return np.any(s == 0, axis=1)
 
 
-def _channel(raw, ch: str, n: int) -> np.ndarray:
-    rows = raw.get(ch, _DEFAULT[ch])
-    if rows.ndim == 1:
-        rows = rows[None]
-    if len(rows) == n:
-        return rows
-    out = np.repeat(rows, n, axis=0)
-    out.setflags(write=False)
-    return out
+def build_tracks(raws, plain, per_track) -> list:
+    """The tracks of the resolved track objects ``raws``, in document order.
 
-
-def build_tracks(raws, per_track) -> list:
-    """Tracks of the resolved track objects ``raws``, in order; ``per_track(raw, i)`` builds the others."""
-    plain = [i for i, raw in enumerate(raws) if _plain(raw)]
-    quiet = [False] * len(raws)
-    group, rows = [], 0
-    for i in plain + [None]:
+    ``plain[i]``: track i has only a name (joint, parent) and clean arrays of
+    times, translation, rotation (quaternions), scale.  Plain tracks are
+    checked in groups of about :data:`BLOCK_ROWS` keys; the others, and
+    every plain track with anything to say, are built by ``per_track(raw, i)``
+    in order, so errors and warnings come as that route gives them.
+    """
+    built, group, rows = {}, [], 0
+    for i in [i for i, p in enumerate(plain) if p] + [None]:
         if i is not None:
             group.append(i)
             rows += raws[i]["times"].size
         if group and (i is None or rows >= BLOCK_ROWS):
-            for j, ok in zip(group, _quiet(group, raws)):
-                quiet[j] = ok
+            built.update(_group(group, raws))
             group, rows = [], 0
-    tracks = []
-    for i, raw in enumerate(raws):
-        if not quiet[i]:
-            tracks.append(per_track(raw, i))
-            continue
-        n = raw["times"].size
-        tracks.append(Track.from_checked(raw["name"], raw["times"], _channel(raw, "translation", n),
-                                         _channel(raw, "rotation", n), _channel(raw, "scale", n),
-                                         joint=raw.get("joint"), parent=raw.get("parent")))
-    return tracks
+    return [built[i] if i in built else per_track(raw, i) for i, raw in enumerate(raws)]

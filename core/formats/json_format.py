@@ -127,11 +127,13 @@ def _shape(track) -> bytes:
         return repr(track).encode()
 
 
-def _structure_error(doc):
+def _structure_error(doc, keys=None):
     """The first schema violation of a skeleton document, validating each distinct track shape once.
 
     jsonschema costs ~5 ms a track; documents have few track shapes, so the
     top level is validated with no tracks, then one track of each shape.
+    ``keys``: per track, a shape key the caller knows without looking (the
+    bulk route's plain tracks), or None to use :func:`_shape`.
     """
     tracks = doc.get("tracks") if isinstance(doc, dict) else None
     if not isinstance(tracks, list):
@@ -141,7 +143,7 @@ def _structure_error(doc):
         return top  # the order the whole-document validation reports in
     valid = set()
     for i, track in enumerate(tracks):
-        key = _shape(track)
+        key = keys[i] if keys is not None and keys[i] is not None else _shape(track)
         if key in valid:
             continue
         err = _schema_error(track, ("tracks", i), "#/$defs/track")
@@ -292,13 +294,13 @@ def _animation_from_dict_checked(doc, label: str, arrays=None) -> Animation:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
         if arrays is None:
-            raws, cut = doc.get("tracks"), doc
+            raws, err = doc.get("tracks"), _structure_error(_skeleton(doc))
         else:
-            raws, cut = resolve(doc, arrays)
-        err = _structure_error(_skeleton(cut))
+            raws, cut, keys, plain = resolve(doc, arrays)
+            err = _structure_error(cut, keys)
         if err:
             raise err
-        tracks = [_track(raw, i) for i, raw in enumerate(raws)] if arrays is None else build_tracks(raws, _track)
+        tracks = [_track(raw, i) for i, raw in enumerate(raws)] if arrays is None else build_tracks(raws, plain, _track)
         seen = {}
         for i, t in enumerate(tracks):
             if t.label in seen:

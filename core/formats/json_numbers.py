@@ -42,11 +42,10 @@ _NUMBER_CHARS = b"0123456789.eE+- \t\n\r"
 #: digits -> 0, E -> e, whitespace -> space
 _ONE = bytes.maketrans(b"0123456789E\t\n\r", b"0000000000e   ")
 #: the digit 0 -> z (to see leading zeros), other digits -> 0
-_ZERO = bytes.maketrans(b"0123456789E\t\n\r", b"z000000000e   ")
+_ZERO = bytes.maketrans(b"0123456789E", b"z000000000e")
 #: A leading zero (01, -00), or the integer -0 (numpy makes +0.0 of the parsed int), as spelled
-#: through _ZERO with a comma added at both ends.
-_ZERO_BAD = tuple(sep + sign + tail for sep in (b",", b" ") for sign in (b"", b"-") for tail in (b"z0", b"zz")) + tuple(
-    sep + b"-z" + end for sep in (b",", b" ") for end in (b",", b" "))
+#: through _ZERO without whitespace, with a comma added at both ends.
+_ZERO_BAD = (b",z0", b",zz", b",-z0", b",-zz", b",-z,")
 #: An integer of 19 digits or more (it may lie beyond int64, which numpy types differently).
 _LONG = b"0" * 19
 _LONG_INT = re.compile(rb"[, ]-?0{19,}[, ]")
@@ -73,7 +72,7 @@ def _numbers(text: bytes, count: int) -> np.ndarray | None:
         return None  # a long number, a dot without digits on both sides, a '+' outside an exponent
     if _LONG in one and _LONG_INT.search(b"," + one + b","):
         return None
-    zero = b"," + text.translate(_ZERO) + b","
+    zero = b"," + text.translate(_ZERO, b" \t\n\r") + b","  # "0 1" becomes "01": refused, as it should be
     if any(bad in zero for bad in _ZERO_BAD):
         return None
     with warnings.catch_warnings():
