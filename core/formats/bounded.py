@@ -14,7 +14,7 @@ import stat
 
 from ..errors import KeybakeError
 
-__all__ = ["MAX_READ_BYTES", "CHUNK", "check_readable", "read_path", "read_stream", "size_text"]
+__all__ = ["MAX_READ_BYTES", "CHUNK", "check_readable", "read_path", "read_buffer", "read_stream", "size_text"]
 
 #: The most bytes keybake reads from one input (2 GiB): a keybake JSON
 #: document of about 12 M samples (parsing it peaks near 6x that); a stream
@@ -84,3 +84,34 @@ def read_path(path: str, label: str | None = None, limit: int | None = None) -> 
             return read_stream(f, label, limit)
     except OSError as e:
         raise KeybakeError(f"cannot read: {e.strerror}", file=label) from None
+
+
+def read_buffer(path: str, label: str | None = None, limit: int | None = None):
+    """Like :func:`read_path`, without a second copy of the bytes: a bytearray for a regular file.
+
+    The chunks are read straight into one buffer of the file's size, so the
+    peak is the file once (:func:`read_stream` joins its chunks, which holds
+    them twice for a moment).  Pipes and FIFOs go through :func:`read_stream`.
+    """
+    label = label or path
+    st = check_readable(path, limit)
+    if not stat.S_ISREG(st.st_mode):
+        return read_path(path, label, limit)
+    limit = MAX_READ_BYTES if limit is None else limit
+    buffer = bytearray(min(st.st_size, limit) + 1)  # one spare byte: a file that grew is seen
+    view, total = memoryview(buffer), 0
+    try:
+        with open(path, "rb", buffering=0) as f:
+            while True:
+                got = f.readinto(view[total:total + CHUNK])
+                if not got:
+                    break
+                total += got
+                if total == len(buffer):  # grew since the stat: the ordinary capped read says what to
+                    view.release()
+                    return read_path(path, label, limit)
+    except OSError as e:
+        raise KeybakeError(f"cannot read: {e.strerror}", file=label) from None
+    view.release()
+    del buffer[total:]
+    return buffer

@@ -101,7 +101,7 @@ def resolve(doc, arrays):
     if not isinstance(tracks, list) or not tracks:
         if arrays:
             raise Unusual
-        return tracks, doc, None, None
+        return tracks, doc, None, []  # no tracks, or not a list (the schema check refuses that first)
     full, cut, keys, plain, found, seen = [], [], [], [], 0, set()
     for raw in tracks:
         if isinstance(raw, dict):
@@ -139,7 +139,7 @@ def resolve(doc, arrays):
     if not isinstance(tracks, list) or not tracks:
         if arrays:
             raise Unusual
-        return tracks, doc, None, None
+        return tracks, doc, None, []  # no tracks, or not a list (the schema check refuses that first)
     full, cut, keys, plain, found, seen = [], [], [], [], 0, set()
     for raw in tracks:
         if isinstance(raw, dict):

@@ -30,7 +30,7 @@ from ..matrix import trs_from_matrix
 from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle
 from .base import Format, Option
-from .bounded import read_path
+from .bounded import read_buffer
 from .json_batch import Unusual, build_tracks, resolve
 from .json_numbers import split_numbers
 from .json_text import duplicate_key, not_json, pointer as _pointer, syntax_error
@@ -369,7 +369,7 @@ def loads_json(data: bytes, label: str = "-", *, per_track: bool = False) -> Ani
 
 
 def read_json(path: str, *, label: str | None = None) -> Animation:
-    return loads_json(read_path(path, label or path), label or path)
+    return loads_json(read_buffer(path, label or path), label or path)
 
 
 #: The declaration (registered by keybake.formats).

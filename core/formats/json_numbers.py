@@ -4,26 +4,27 @@ orjson (like any JSON parser) makes a Python list per row and a Python float
 per number: about 6x the size of the file before numpy sees a number.  Here
 the arrays that hold the numbers (``"times"``, ``"translation"``,
 ``"rotation"``, ``"scale"``, ``"degrees"``, ``"axisAngle"``, ``"matrix"``) are
-found in the bytes, checked to be plain JSON numbers in exactly the shape the
-format gives them, and parsed with numpy straight into one float64 buffer per
-key.  The rest of the document, each such array replaced by a placeholder
-string, is small and is parsed by orjson as usual (:func:`split_numbers`).
+found in the bytes by one regular-expression pass, their brackets checked to
+have exactly the shape the format gives the key, and their numbers parsed
+batch by batch (about :data:`CHUNK` bytes of text each) by orjson, as a
+flat list numpy converts at once and drops, into one float64 buffer.  The
+rest of the document, each such array replaced by a placeholder string, is
+small and is parsed by orjson as usual (:func:`split_numbers`).
 
-Nothing here decides validity: a value that is not plainly a clean array of
-JSON numbers (a ``true``, a leading zero, ``-0`` or a 19-digit integer, which
-``numpy.array`` of the parsed list would type differently, a number too large
-for a double, a backslash anywhere in the document) is either left in the
-text for orjson, or the whole document is handed back to the ordinary route,
-so every message stays the one that route gives.
+Nothing here decides validity: a value that is not plainly an array of JSON
+numbers in its key's shape (a ``true``, a leading zero, a number too large
+for a double, a ragged row) is left in the text, so orjson and the schema
+word it as always; a document with a backslash anywhere (where a quote could
+hide) goes the ordinary route whole.
 
 Conventions: rows as in the file (quaternions w, x, y, z; matrices row-major).
 """
 from __future__ import annotations
 
 import re
-import warnings
 
 import numpy as np
+import orjson
 
 __all__ = ["split_numbers", "PLACEHOLDER", "WIDTH", "CHUNK"]
 
@@ -39,16 +40,9 @@ _WS = rb"[ \t\n\r]*"
 _RUN = re.compile(rb'"(' + b"|".join(WIDTH) + rb')"' + _WS + b":" + _WS
                   + rb"(\[[-0-9.eE+,\[\] \t\n\r]*\])(?=" + _WS + rb"[,}])")
 _NUMBER_CHARS = b"0123456789.eE+- \t\n\r"
-#: digits -> 0, E -> e, whitespace -> space
-_ONE = bytes.maketrans(b"0123456789E\t\n\r", b"0000000000e   ")
-#: the digit 0 -> z (to see leading zeros), other digits -> 0
-_ZERO = bytes.maketrans(b"0123456789E", b"z000000000e")
-#: A leading zero (01, -00), or the integer -0 (numpy makes +0.0 of the parsed int), as spelled
-#: through _ZERO without whitespace, with a comma added at both ends.
-_ZERO_BAD = (b",z0", b",zz", b",-z0", b",-zz", b",-z,")
-#: An integer of 19 digits or more (it may lie beyond int64, which numpy types differently).
-_LONG = b"0" * 19
-_LONG_INT = re.compile(rb"[, ]-?0{19,}[, ]")
+#: Integers from here on may be typed uint64 or float by ``numpy.array`` depending on their
+#: neighbours, so a batch holding one is parsed run by run (as the per-track route sees them).
+_BIG_INT = 2.0 ** 63
 _ROW = {w: b"[" + b"," * (w - 1) + b"]" for w in (3, 4)}
 _ROW[16] = b"[" + b",".join([_ROW[4]] * 4) + b"]"
 
@@ -66,22 +60,20 @@ def _rows(skeleton: bytes, width: int) -> int | None:
 
 
 def _numbers(text: bytes, count: int) -> np.ndarray | None:
-    """The ``count`` JSON numbers separated by commas in ``text``, or None if it is anything else."""
-    one = text.translate(_ONE)
-    if one.count(b".") != one.count(b"0.0") or one.count(b"+") != one.count(b"e+"):
-        return None  # a long number, a dot without digits on both sides, a '+' outside an exponent
-    if _LONG in one and _LONG_INT.search(b"," + one + b","):
+    """The ``count`` JSON numbers separated by commas in ``text`` as float64, or None if it is anything else.
+
+    orjson parses them (the same parser, so the same bits, as the per-track
+    route) into a list of at most about :data:`CHUNK` bytes' worth of
+    numbers, which numpy converts and drops.
+    """
+    try:
+        values = orjson.loads(b"[" + text + b"]")
+    except orjson.JSONDecodeError:  # not plain JSON numbers: left for the ordinary route to word
         return None
-    zero = b"," + text.translate(_ZERO, b" \t\n\r") + b","  # "0 1" becomes "01": refused, as it should be
-    if any(bad in zero for bad in _ZERO_BAD):
+    if len(values) != count:
         return None
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", DeprecationWarning)
-        try:  # numpy's strtod is correctly rounded, as orjson's parser is
-            values = np.fromstring(text, sep=",")
-        except (ValueError, DeprecationWarning):  # a token numpy cannot read: not clean
-            return None
-    return values if values.size == count else None
+    array = np.array(values)
+    return array.astype(np.float64, copy=False) if array.dtype.kind in "fiu" else None
 
 
 def _pieces(data: bytes, start: int, end: int):
@@ -136,7 +128,7 @@ class _Runs:
                 skeleton = b",".join(data[s:e].translate(None, _NUMBER_CHARS) for s, e in _pieces(data, start, end))
             else:
                 skeleton = data[start:end].translate(None, _NUMBER_CHARS)
-            shape = _shape(m.group(1), skeleton)
+            shape = _shape(bytes(m.group(1)), bytes(skeleton))  # bytes: a bytearray's slices cannot be keys
             if shape is None:  # not the shape this key has: left to orjson and the schema
                 continue
             self.spans.append((start, end))
@@ -177,6 +169,8 @@ class _Runs:
             return
         texts = [self.data[s:e] for s, e in self.spans[lo:hi]]
         values = _numbers(b",".join(texts).translate(None, b"[]"), self.offsets[hi] - self.offsets[lo])
+        if values is not None and hi - lo > 1 and values.size and np.abs(values).max() >= _BIG_INT:
+            values = None  # parse run by run, as numpy types each run's own list
         if values is not None or hi - lo == 1:
             self._put(lo, hi, values)
             return
@@ -188,7 +182,7 @@ class _Runs:
         for s, e in _pieces(self.data, *self.spans[i]):
             n = self.data.count(b",", s, e) + 1
             values = _numbers(self.data[s:e].translate(None, b"[]"), n)
-            if values is None or at + n > self.offsets[i + 1]:
+            if values is None or at + n > self.offsets[i + 1] or np.abs(values).max() >= _BIG_INT:
                 self.clean[i] = False
                 return
             self._put_at(at, values)
@@ -226,13 +220,16 @@ def split_numbers(data: bytes):
     if runs.overflow:
         return None, []
     runs.buffer.setflags(write=False)
-    view = memoryview(data)
-    parts, arrays, pos = [], [], 0
-    for i, (s, e) in enumerate(runs.spans):
-        if not runs.clean[i]:
-            continue
-        parts += [view[pos:s], b'"\\u0000%d"' % len(arrays)]
-        arrays.append(runs.array(i))
-        pos = e
-    parts.append(view[pos:])
-    return b"".join(parts), arrays
+    keep = [i for i, clean in enumerate(runs.clean) if clean]
+    bounds = [0] + [p for i in keep for p in runs.spans[i]] + [len(data)]
+    between = [data[a:b] for a, b in zip(bounds[::2], bounds[1::2])]  # the text around the arrays (small)
+    text = b"".join(_interleave(between, [b'"\\u0000%d"' % k for k in range(len(keep))]))
+    buffer, offsets, shapes = runs.buffer, runs.offsets, runs.shapes
+    return text, [buffer[offsets[i]:offsets[i + 1]].reshape(shapes[i]) for i in keep]
+
+
+def _interleave(outer, inner):
+    """outer[0], inner[0], outer[1], ..., outer[-1] (len(outer) == len(inner) + 1)."""
+    out = [None] * (len(outer) + len(inner))
+    out[::2], out[1::2] = outer, inner
+    return out
