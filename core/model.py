@@ -63,6 +63,30 @@ def _frozen(a, shape_tail: tuple[int, ...], n: int, name: str, label: str) -> np
     return arr
 
 
+def quaternion_lengths(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths of quaternions without overflow or underflow, and the rows scaled by their largest component.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4)
+        Finite quaternions (any order of components).
+
+    Returns
+    -------
+    scaled : ndarray, shape (n, 4)
+        Each row divided by its largest absolute component (a zero row as is).
+    length : ndarray, shape (n,)
+        Euclidean length of each row; inf for a length beyond the doubles.
+        :class:`Track` refuses a length below 1e-12 and normalises one
+        further than :data:`UNIT_TOL` from 1 (readers checking in bulk use
+        this same function, so their verdicts agree bit for bit).
+    """
+    big = np.abs(q).max(axis=1)
+    scaled = q / np.where(big > 0, big, 1.0)[:, None]
+    with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
+        return scaled, big * np.linalg.norm(scaled, axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class Track:
     """Keyed local transforms of one prim or joint.
@@ -146,11 +170,7 @@ class Track:
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
     def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
-        # the length without overflow or underflow: scale each row by its largest component
-        big = np.abs(self.rotation).max(axis=1)
-        scaled = self.rotation / np.where(big > 0, big, 1.0)[:, None]
-        with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
-            norm = big * np.linalg.norm(scaled, axis=1)
+        scaled, norm = quaternion_lengths(self.rotation)
         if np.any(norm < 1e-12):
             i = _first(norm < 1e-12)
             raise _channel_error(f"expected a non-zero quaternion, got length {norm[i]:.3g}", self.label, "rotation", i)

@@ -149,6 +149,7 @@ def _tiny_batches(monkeypatch, request):
     """Batch and block sizes so small that every boundary falls inside these documents."""
     monkeypatch.setattr(json_numbers, "CHUNK", 40)
     monkeypatch.setattr(json_batch, "BLOCK_ROWS", 3)
+    monkeypatch.setattr(json_batch, "SHORT_ROWS", 3)
 
 
 @SETTINGS

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import UNIT_TOL, Track
+from ..model import UNIT_TOL, Track, quaternion_lengths
 from .json_numbers import PLACEHOLDER
 
 __all__ = ["resolve", "build_tracks", "Unusual"]
@@ -26,7 +26,9 @@ _PLAIN = frozenset(("name", "joint", "parent", "times", "translation", "rotation
 _NAMES = frozenset(("name", "joint", "parent"))
 _NUMERIC = ("times", "translation", "rotation", "scale", "axisAngle", "matrix")
 #: Rows checked per numpy pass (bounds the temporaries).
-BLOCK_ROWS = 1 << 20
+BLOCK_ROWS = 1 << 16
+#: Arrays shorter than this are checked concatenated with their neighbours; longer ones in blocks.
+SHORT_ROWS = 1 << 12
 _DEFAULT = {"translation": np.zeros(3), "rotation": np.array([1.0, 0, 0, 0]), "scale": np.ones(3)}
 for _row in _DEFAULT.values():
     _row.setflags(write=False)
@@ -118,51 +120,37 @@ def resolve(doc, arrays):
     return full, dict(doc, tracks=cut), keys, plain
 
 
-def resolve(doc, arrays):
-    """The tracks of ``doc`` with their arrays, a skeleton document for the schema, and shape keys.
-
-    Returns
-    -------
-    tracks : list
-        Each track object with every placeholder replaced by its array.
-    cut : dict
-        The skeleton the per-track route's schema check sees: ``doc`` with
-        each track array cut to two rows, as lists.
-    keys : list
-        Per track, a shape key for the schema check (names and arrays
-        only), or None to let it compute one.
-    plain : list of bool
-        Per track, whether it has only names and clean arrays of times,
-        translation, rotation and scale (see :func:`build_tracks`).
-    """
-    tracks = doc.get("tracks")
-    if not isinstance(tracks, list) or not tracks:
-        if arrays:
-            raise Unusual
-        return tracks, doc, None, []  # no tracks, or not a list (the schema check refuses that first)
-    full, cut, keys, plain, found, seen = [], [], [], [], 0, set()
-    for raw in tracks:
-        if isinstance(raw, dict):
-            whole, two, key, n = _track(raw, arrays, seen)
-        else:
-            whole, two, key, n = raw, raw, None, 0
-        full.append(whole)
-        cut.append(two)
-        keys.append(key)
-        plain.append(key is not None and "times" in whole and whole.keys() <= _PLAIN)
-        found += n
-    if found != len(arrays):
-        raise Unusual  # a numeric array where the format has none: the per-track route words it
-    return full, dict(doc, tracks=cut), keys, plain
-
-
-def _plain(raw) -> bool:
-    return (raw.keys() <= _PLAIN and isinstance(raw.get("times"), np.ndarray)
-            and all(isinstance(raw.get(k, _NONE), np.ndarray) for k in _DEFAULT))
-
-
 def _starts(sizes) -> np.ndarray:
     return np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+
+
+def _flags(arrays, bad, overlap: int = 0) -> np.ndarray:
+    """Per array, whether ``bad`` (rows -> bool per row) finds a bad row in it.
+
+    Short arrays are concatenated and judged by one call; long ones (at
+    least :data:`SHORT_ROWS`) in blocks of :data:`BLOCK_ROWS` rows, so the
+    temporaries stay small.  ``overlap``: rows a block shares with the
+    previous one (1 for a test between neighbours, whose first row is never bad).
+    """
+    out = np.zeros(len(arrays), bool)
+    short = [k for k, a in enumerate(arrays) if len(a) < SHORT_ROWS]
+    if short:
+        rows = [arrays[k] for k in short]
+        starts = _starts([len(a) for a in rows])
+        out[short] = np.logical_or.reduceat(bad(np.concatenate(rows), starts), starts)
+    for k, a in enumerate(arrays):
+        if len(a) >= SHORT_ROWS:
+            out[k] = any(bad(a[max(at - overlap, 0):at + BLOCK_ROWS], np.zeros(1, np.intp)).any()
+                         for at in range(0, len(a), BLOCK_ROWS))
+    return out
+
+
+def _backwards(t, starts):
+    """Per key, whether it is not after its predecessor in the same track (``starts``: each track's first)."""
+    back = np.zeros(t.size, bool)
+    back[1:] = t[1:] <= t[:-1]
+    back[starts] = False
+    return back
 
 
 def _group(group, raws) -> dict:
@@ -175,19 +163,13 @@ def _group(group, raws) -> dict:
     times = [raws[i]["times"] for i in group]
     ns = [t.size for t in times]
     ok = np.array([all(len(raws[i][ch]) in (1, n) for ch in _DEFAULT if ch in raws[i]) for i, n in zip(group, ns)])
-    starts = _starts(ns)
-    t = np.concatenate(times)
-    back = np.zeros(t.size, bool)
-    back[1:] = t[1:] <= t[:-1]
-    back[starts] = False  # the first key of each track has no predecessor
-    ok &= ~np.logical_or.reduceat(back, starts)
+    ok &= ~_flags(times, _backwards, overlap=1)
     channels = {}
     for ch, bad_row in (("translation", None), ("rotation", _bad_quaternions), ("scale", _zero_rows)):
         rows = [raws[i].get(ch) for i in group]
         given = [r for r in rows if r is not None]
         if bad_row is not None and given:
-            has = np.array([r is not None for r in rows])
-            ok[has] &= ~np.logical_or.reduceat(bad_row(np.concatenate(given)), _starts([len(r) for r in given]))
+            ok[np.array([r is not None for r in rows])] &= ~_flags(given, bad_row)
         channels[ch] = _broadcast(rows, ns, _DEFAULT[ch])
     return {i: Track.from_checked(raws[i]["name"], times[k], channels["translation"][k], channels["rotation"][k],
                                   channels["scale"][k], joint=raws[i].get("joint"), parent=raws[i].get("parent"))
@@ -209,16 +191,13 @@ def _broadcast(rows, ns, default) -> list:
     return out
 
 
-def _bad_quaternions(q):
-    """Rows the model would refuse or normalise (its own length formula, so the verdicts agree)."""
-    big = np.abs(q).max(axis=1)
-    scaled = q / np.where(big > 0, big, 1.0)[:, None]
-    with np.errstate(over="ignore"):
-        norm = big * np.linalg.norm(scaled, axis=1)
+def _bad_quaternions(q, starts=None):
+    """Rows the model would refuse or normalise (its own length function, so the verdicts agree)."""
+    norm = quaternion_lengths(q)[1]
     return (norm < 1e-12) | (np.abs(norm - 1.0) > UNIT_TOL)
 
 
-def _zero_rows(s):
+def _zero_rows(s, starts=None):
     return np.any(s == 0, axis=1)
 
 
