@@ -35,7 +35,7 @@ SETTINGS = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=
 FIELDS = ("what", "file") + LOCATION_FIELDS
 
 
-def _outcome(data: bytes, per_track: bool, strict: bool):
+def _outcome(data, per_track: bool, strict: bool):
     """(tracks or error, warnings) of one route, every field spelled out."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("error" if strict else "always", KeybakeWarning)
@@ -67,7 +67,9 @@ def _animation(anim):
 
 def assert_same_routes(data: bytes):
     for strict in (False, True):
-        assert _outcome(data, False, strict) == _outcome(data, True, strict)
+        expected = _outcome(data, True, strict)
+        assert _outcome(data, False, strict) == expected
+        assert _outcome(bytearray(data), False, strict) == expected  # as read_json reads files
 
 
 # -- numbers spelled every way ------------------------------------------------------
