@@ -17,7 +17,7 @@ from ..errors import KeybakeError
 __all__ = ["MAX_READ_BYTES", "CHUNK", "check_readable", "read_path", "read_buffer", "read_stream", "size_text"]
 
 #: The most bytes keybake reads from one input (2 GiB): a keybake JSON
-#: document of about 12 M samples (parsing it peaks near 6x that); a stream
+#: document of about 12 M samples (loading it peaks near 1.6x that); a stream
 #: longer than this is refused once that much has arrived.
 MAX_READ_BYTES = 2 * 1024 ** 3
 #: Bytes per read call (a signal handler runs between calls).
