@@ -11,6 +11,11 @@ lengths near the unit tolerance, zero scales, repeated times, row counts),
 both must give bitwise the same tracks, the same error (every field), and
 the same warnings in the same order, also under ``--strict``.  Tiny batch
 sizes make every batch and piece boundary happen inside small documents.
+
+Explored on commit 8697d5e (0 failing)::
+
+    KEYBAKE_HYPOTHESIS_RANDOM=1 KEYBAKE_FUZZ_EXAMPLES=2500 python -m pytest -q -p no:cacheprovider \
+        tests/test_json_batched.py        # 20 passed: 4 properties x 2,500 examples, 15 min 42 s
 """
 from __future__ import annotations
 
@@ -212,3 +217,22 @@ def test_the_bulk_route_is_taken_and_keeps_no_python_lists():
     assert len(buffers) == 1 and anim.tracks[0].times.base is not None
     again = loads_json(json.dumps(doc).encode(), per_track=True)
     assert len({id(t.times.base) for t in again.tracks}) == len(again.tracks)
+
+
+def test_read_buffer_reads_what_read_path_reads(tmp_path, monkeypatch):
+    """One buffer of the file's size; a file that grew after the size check is read the capped way."""
+    import os
+
+    import keybake.formats.bounded as bounded
+    path = tmp_path / "a.json"
+    for content in (b"", b"{}", bytes(range(256)) * 1000):
+        path.write_bytes(content)
+        assert bytes(bounded.read_buffer(str(path))) == bounded.read_path(str(path)) == content
+    real = bounded.check_readable
+
+    def smaller(p, limit=None):  # as if the file had grown by 10 bytes since the stat
+        st = real(p, limit)
+        return os.stat_result((st.st_mode, *st[1:6], st.st_size - 10, *st[7:]))
+
+    monkeypatch.setattr(bounded, "check_readable", smaller)
+    assert bytes(bounded.read_buffer(str(path))) == content
