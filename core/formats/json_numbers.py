@@ -88,22 +88,16 @@ def _pieces(data: bytes, start: int, end: int):
 
 
 def _shape(key: bytes, skeleton: bytes, cache={}) -> tuple | None:  # noqa: B006 (a deliberate memo)
-    """The array shape of a run of ``key`` whose brackets and commas are ``skeleton``, or None."""
-    shape = cache.get((key, skeleton), False)
-    if shape is False:
+    """(array shape, number count) of a run of ``key`` whose brackets and commas are ``skeleton``, or None."""
+    found = cache.get((key, skeleton), False)
+    if found is False:
         width = WIDTH[key]
         rows = _rows(skeleton, width)
         shape = None if rows is None else (rows,) if width == 0 else (rows, 4, 4) if width == 16 else (rows, width)
+        found = None if shape is None else (shape, rows * max(width, 1))
         if len(skeleton) < 256:  # short runs repeat (tracks of equal length); long ones are seen once
-            cache[(key, skeleton)] = shape
-    return shape
-
-
-def _size(shape: tuple) -> int:
-    n = 1
-    for d in shape:
-        n *= d
-    return n
+            cache[(key, skeleton)] = found
+    return found
 
 
 class _Runs:
@@ -128,13 +122,13 @@ class _Runs:
                 skeleton = b",".join(data[s:e].translate(None, _NUMBER_CHARS) for s, e in _pieces(data, start, end))
             else:
                 skeleton = data[start:end].translate(None, _NUMBER_CHARS)
-            shape = _shape(bytes(m.group(1)), bytes(skeleton))  # bytes: a bytearray's slices cannot be keys
-            if shape is None:  # not the shape this key has: left to orjson and the schema
+            found = _shape(bytes(m.group(1)), bytes(skeleton))  # bytes: a bytearray's slices cannot be keys
+            if found is None:  # not the shape this key has: left to orjson and the schema
                 continue
             self.spans.append((start, end))
-            self.shapes.append(shape)
+            self.shapes.append(found[0])
             self.offsets.append(total)
-            total += _size(shape)
+            total += found[1]
         self.offsets.append(total)
         self.buffer = np.empty(total)
         self.clean = [True] * len(self.spans)
