@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 import warnings
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
