@@ -6,7 +6,7 @@ import numpy as np
 from .errors import KeybakeError, warn
 from .fidelity import FIDELITY_KEY, FIDELITY_TOL, check_fidelity, parse_fidelity_tol
 from .methods import Method, build_keys, build_query, get_method
-from .methods.base import output_buffers
+from .methods.base import Scratch, build_sorted_query, key_crossings, output_buffers
 from .model import Animation, Track
 from .quaternion import quat_make_continuous
 from .sampling import BYTES_PER_SAMPLE, MAX_MEMORY, MAX_SAMPLES, extrapolate_times, sample_times
@@ -103,26 +103,39 @@ def evaluate(tracks, times, *, method="slerp", extrapolate: str = "hold", deriva
     """
     if derivative:
         return evaluate_derivative(tracks, times, method=method, extrapolate=extrapolate, order=derivative)
-    meth = get_method(method)
+    return _evaluate(tracks, times, get_method(method), extrapolate)[:4]
+
+
+def _evaluate(tracks, times, meth: Method, extrapolate: str):
+    """:func:`evaluate`'s four arrays, plus whether any baked scale component is exactly 0."""
     times = np.asarray(times, dtype=np.float64)
     n, m = len(tracks), times.size
     if n == 0:  # nothing to evaluate (an animation without tracks)
-        return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None
+        return np.zeros((0, m, 3)), np.zeros((0, m, 4)), np.zeros((0, m, 3)), None, False
     keys = build_keys(tracks, euler=meth.needs_euler)
     out_t, out_r, out_s, *out_e = output_buffers((n * m, 3), (n * m, 4), (n * m, 3), *[(n * m, 3)] * meth.produces_euler)
     out_e = out_e[0] if out_e else None
     # overflow to Inf/NaN is refused by _check_finite below, naming the track
+    work = Scratch()
+    zero_scale = False
     with np.errstate(over="ignore", invalid="ignore"):
         state = meth.prepare(keys)
+        check, finite = not meth.finite_output(state), True
         for sl, sub, block, query in _queries(keys, tracks, times, extrapolate):
-            meth.evaluate(state, query, out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl])
-    _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
-    quat_make_continuous(out_r.reshape(n, m, 4), axis=1, inplace=True)
+            outs = out_t[sl], out_r[sl], out_s[sl], None if out_e is None else out_e[sl]
+            meth.evaluate(state, query, *outs)
+            # checked and made sign-continuous block by block, while the block is in cache
+            if check:
+                finite = finite and all(_all_finite(a) for a in outs)
+            _make_continuous(out_r, sl, m, work, query, meth)
+            zero_scale = zero_scale or bool(np.equal(outs[2], 0.0, out=work.get("zero", len(outs[2]), 3, bool)).any())
+    if not finite:
+        _check_finite(tracks, times, meth, out_t, out_r, out_s, out_e)
     for a in (out_t, out_r, out_s, out_e):
         if a is not None:
             a.setflags(write=False)  # tracks will share these buffers, read-only
     shape = lambda a: None if a is None else a.reshape(n, m, -1)  # noqa: E731
-    return shape(out_t), shape(out_r), shape(out_s), shape(out_e)
+    return shape(out_t), shape(out_r), shape(out_s), shape(out_e), zero_scale
 
 
 def evaluate_derivative(tracks, times, *, method="slerp", extrapolate: str = "hold", order: int = 1):
@@ -182,12 +195,52 @@ def _time_factor(t, first, last, mode, order):
 
 
 def _queries(keys, tracks, times, extrapolate):
-    """Per block of :func:`_blocks`: (slice of the flat (tracks × m) output, its sample times, its tracks, Query)."""
+    """Per block of :func:`_blocks`: (slice of the flat (tracks × m) output, its sample times, its tracks, Query).
+
+    Held extrapolation of non-decreasing times (every grid bake) brackets a
+    block of tracks of two keys or more at once (:func:`build_sorted_query`,
+    the same Query bit for bit); its arrays are reused by the next block.
+    """
     m = times.size
+    sorted_hold = extrapolate == "hold" and bool(np.all(times[1:] >= times[:-1]))
+    several = np.diff(keys.offsets) >= 2
+    scratch = Scratch()
     for j0, j1, s0, s1 in _blocks(len(tracks), m):
         sub, block = times[s0:s1], tracks[j0:j1]
-        local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in block]
-        yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, build_query(keys, local, range(j0, j1))
+        if sorted_hold and several[j0:j1].all():
+            query = build_sorted_query(keys, sub, j0, j1, scratch)
+        else:
+            local = [extrapolate_times(sub, t.times[0], t.times[-1], extrapolate) for t in block]
+            query = build_query(keys, local, range(j0, j1))
+        yield slice(j0 * m + s0, (j1 - 1) * m + s1), sub, block, query
+
+
+def _make_continuous(out_r, sl: slice, m: int, work: Scratch, query, method: Method) -> None:
+    """Sign continuity (``quat_make_continuous`` along each track) of the block ``out_r[sl]``, in place.
+
+    A block is whole tracks, or a slice of one track: then the sample before
+    it (already continuous) leads, so the flips match those of the whole track.
+    For a method with ``short_arcs`` on a sorted query (:func:`key_crossings`),
+    only the pairs of samples across a key can have a negative product: when
+    none has, there is nothing to flip and the other pairs are not computed.
+    """
+    start = sl.start % m
+    rows = out_r[sl.start - (start > 0):sl.stop]
+    crossings = key_crossings(query)
+    if method.short_arcs and crossings is not None:
+        after = crossings + (start > 0)
+        if start > 0:
+            after = np.concatenate([[1], after])
+        if not np.any(np.einsum("ij,ij->i", rows[after], rows[after - 1]) < 0.0):
+            return
+    seq = rows.reshape(-1, m, 4) if start == 0 and len(rows) % m == 0 else rows[None]
+    if seq.shape[1] < 2:
+        return
+    dots = np.einsum("tsi,tsi->ts", seq[:, 1:], seq[:, :-1],
+                     out=work.get("dots", seq.shape[0] * (seq.shape[1] - 1)).reshape(seq.shape[0], -1))
+    negative = np.less(dots, 0.0, out=work.get("negative", dots.size, dtype=bool).reshape(dots.shape))
+    if negative.any():
+        quat_make_continuous(seq, axis=1, inplace=True)
 
 
 def _blocks(n: int, m: int):
@@ -304,14 +357,14 @@ def resample(animation: Animation, fps=None, step=None, times=None, start=None, 
         _warn_dropped_times(times, start, end)
     tracks = animation.tracks
     try:
-        t, r, s, e = evaluate(tracks, samples, method=meth, extrapolate=extrapolate)
+        t, r, s, e, zero_scale = _evaluate(tracks, samples, meth, extrapolate)
     except KeybakeError as err:  # a track's keys are at fault: name their file
         raise err.with_context(file=animation.source_path)
     samples = np.array(samples, dtype=np.float64)
     samples.setflags(write=False)
     # evaluate() refused NaN/Inf already; a scale through zero or a method
     # that does not guarantee unit quaternions goes through the validating constructor.
-    trusted = meth.trusted and not np.any(s == 0)
+    trusted = meth.trusted and not zero_scale
     baked = tuple(
         (Track.from_computed(track, samples, t[j], r[j], s[j], euler=_euler(e, j, track)) if trusted else
          track.with_keys(samples, t[j], r[j], s[j], euler=_euler(e, j, track)))

@@ -22,8 +22,8 @@ import numpy as np
 from ..model import track_euler
 from ..quaternion import quat_make_continuous
 
-__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "lerp", "lerp_keys", "keys_at_ends", "unit",
-           "output_buffers"]
+__all__ = ["Method", "Keys", "Query", "build_keys", "build_query", "build_sorted_query", "key_crossings", "Scratch",
+           "lerp", "lerp_keys", "keys_at_ends", "unit", "output_buffers"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,8 @@ class Keys:
     method does not declare ``needs_euler``); order (K,) Euler order of each
     key; offsets (tracks + 1,): track j owns keys offsets[j]:offsets[j+1];
     tracks: the Track objects (so a method can reach ``track.origin``).
+    :func:`build_keys` makes every array float64 (offsets intp) and C-contiguous;
+    methods rely on it and do not cast again.
     """
 
     times: np.ndarray
@@ -74,6 +76,16 @@ class Query:
     track: np.ndarray
 
 
+def key_crossings(query: Query):
+    """For a Query from :func:`build_sorted_query`: the (c,) samples in another interval than the one before (same track).
+
+    Such a Query brackets by construction (``i1`` is the key after ``i0`` in
+    its track, ``i0`` non-decreasing), so a method may skip checking it.
+    None for any other Query (also one rebuilt from its fields).
+    """
+    return query.__dict__.get("_crossings")
+
+
 class Method:
     """An interpolation method: declarations plus ``prepare`` and ``evaluate``.
 
@@ -99,6 +111,10 @@ class Method:
         Non-finite output is refused either way.
     continuity : int
         C^k at the keys (slerp 0, squad 1, cubic 2).
+    short_arcs : bool
+        Two samples inside one key interval are never more than a half turn
+        apart (``q·q' >= 0``; slerp, nlerp, screw, dlb, step), so the
+        output's sign continuity needs checking only where samples cross a key.
     """
 
     name: str = ""
@@ -107,6 +123,7 @@ class Method:
     produces_euler: bool = False
     trusted: bool = True
     continuity: int = 0
+    short_arcs: bool = False
 
     def prepare(self, keys: Keys) -> object:
         """Per-key or per-interval tables, built once per ``keybake.evaluate`` call (default: the keys themselves)."""
@@ -128,6 +145,13 @@ class Method:
             Given when ``produces_euler``: Euler angles in degrees.
         """
         raise NotImplementedError
+
+    def finite_output(self, state) -> bool:
+        """True when the output for these keys is finite by construction (the caller then skips its scan for NaN/Inf).
+
+        Default False: every baked sample is checked.
+        """
+        return False
 
     def derivative(self, state, query: Query, order: int):
         """Optional: (linear (M, 3), angular (M, 3)) ``order``-th time derivatives per time code."""
@@ -198,6 +222,96 @@ def build_query(keys: Keys, local_times, tracks=None) -> Query:
     return Query(cat(i0s, np.intp), cat(i1s, np.intp), cat(us, float), np.repeat(keys.offsets[js], sizes),
                  np.repeat(keys.offsets[js + 1] - 1, sizes), cat([np.asarray(t, np.float64) for t in local_times], float),
                  track)
+
+
+class Scratch:
+    """Work arrays reused from block to block of one evaluation (views of their first M rows).
+
+    Every fresh temporary of a block-sized array is a fresh allocation that
+    the C library may hand back to the kernel when freed, so the next block
+    page-faults it in again: reusing the same arrays through ``out=``
+    arguments keeps a bake's temporaries to one block's worth of pages.
+    A view is valid until the next :meth:`get` of the same name.
+    """
+
+    def __init__(self):
+        self._arrays, self._kept = {}, {}
+
+    def keep(self, name: str, make):
+        """``make()``, computed on the first call for ``name`` and kept (a table shared by every block)."""
+        if name not in self._kept:
+            self._kept[name] = make()
+        return self._kept[name]
+
+    def get(self, name: str, m: int, width: int | None = None, dtype=np.float64) -> np.ndarray:
+        """The first ``m`` rows of work array ``name``, shape (m,) or (m, width)."""
+        shape = (m,) if width is None else (m, width)
+        a = self._arrays.get(name)
+        if a is None or a.shape[0] < m or a.shape[1:] != shape[1:] or a.dtype != dtype:
+            a = self._arrays[name] = np.empty(shape, dtype)
+        return a[:m]
+
+
+def build_sorted_query(keys: Keys, times, j0: int, j1: int, scratch: Scratch) -> Query:
+    """:func:`build_query` of tracks ``j0:j1`` at the same non-decreasing ``times`` held at the ends.
+
+    Equal, bit for bit, to ``build_query(keys, [extrapolate_times(times, first_j, last_j, "hold") …],
+    range(j0, j1))`` for tracks of two keys or more, but brackets by searching
+    each *key* among the sorted times (keys ≪ samples) instead of each sample
+    among the keys, and writes into ``scratch`` (the Query's arrays are
+    views, valid until the next call with the same scratch).  The Query also
+    knows where samples cross a key (:func:`key_crossings`).
+
+    Parameters
+    ----------
+    keys : Keys
+    times : ndarray, shape (m,)
+        Non-decreasing sample times (before the hold).
+    j0, j1 : int
+        The tracks, each with at least two keys.
+    scratch : Scratch
+    """
+    off = keys.offsets
+    lo, hi = int(off[j0]), int(off[j1])
+    nb, m = j1 - j0, times.size
+    size = nb * m
+    # interval k (keys k, k+1; local to the block's keys) owns the samples in
+    # [before[k], before[k+1]); a track's first interval also those before its
+    # first key (held: u = 0), its last one those after its last key (u = 1)
+    before = np.searchsorted(times, keys.times[lo:hi], side="left")
+    starts, lasts = off[j0:j1] - lo, off[j0 + 1:j1 + 1] - lo - 1
+    begin, end = before[:-1].copy(), before[1:].copy()
+    begin[starts] = 0
+    end[lasts - 1] = m
+    end[lasts[:-1]] = begin[lasts[:-1]]  # no samples between one track's last key and the next track's first
+    counts = end - begin
+    i0 = np.repeat(np.arange(lo, hi - 1), counts)
+    ends = np.cumsum(counts)[:-1]
+    # a sample in another interval than the one before, same track (ends are sorted: unique by neighbours)
+    ends = ends[(ends % m != 0) & (ends < size)]
+    crossings = ends[np.r_[True, ends[1:] != ends[:-1]]] if ends.size else ends
+    first, last = keys.times[off[j0:j1]], keys.times[off[j0 + 1:j1 + 1] - 1]
+    t = scratch.get("t", size)
+    for row, a, b in zip(t.reshape(nb, m), first, last):  # per track, as extrapolate_times clips (-0.0 stays -0.0)
+        np.clip(times, a, b, out=row)
+    k0 = keys.times[:-1]
+    u = np.take(k0, i0, out=scratch.get("u", size), mode="clip")
+    np.subtract(t, u, out=u)
+    h = np.take(scratch.keep("widths", lambda: keys.times[1:] - k0), i0, out=scratch.get("h", size), mode="clip")
+    np.divide(u, h, out=u)
+    np.clip(u, 0.0, 1.0, out=u)
+    per_track = lambda name, values: _fill_rows(scratch.get(name, size, dtype=np.intp), values, m)  # noqa: E731
+    query = Query(i0, np.add(i0, 1, out=scratch.get("i1", size, dtype=np.intp)), u,
+                  per_track("first", off[j0:j1]), per_track("last", off[j0 + 1:j1 + 1] - 1), t,
+                  per_track("track", np.arange(j0, j1)))
+    object.__setattr__(query, "_crossings", crossings)  # not a field: a Query rebuilt from its fields is checked again
+    return query
+
+
+def _fill_rows(out, values, m):
+    """``out`` (len(values)·m,) holding each of ``values`` m times in a row."""
+    out.reshape(len(values), m)[:] = values[:, None]
+    return out
 
 
 def lerp(a0, a1, u):
