@@ -63,6 +63,30 @@ def _frozen(a, shape_tail: tuple[int, ...], n: int, name: str, label: str) -> np
     return arr
 
 
+def quaternion_lengths(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths of quaternions without overflow or underflow, and the rows scaled by their largest component.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4)
+        Finite quaternions (any order of components).
+
+    Returns
+    -------
+    scaled : ndarray, shape (n, 4)
+        Each row divided by its largest absolute component (a zero row as is).
+    length : ndarray, shape (n,)
+        Euclidean length of each row; inf for a length beyond the doubles.
+        :class:`Track` refuses a length below 1e-12 and normalises one
+        further than :data:`UNIT_TOL` from 1 (readers checking in bulk use
+        this same function, so their verdicts agree bit for bit).
+    """
+    big = np.abs(q).max(axis=1)
+    scaled = q / np.where(big > 0, big, 1.0)[:, None]
+    with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
+        return scaled, big * np.linalg.norm(scaled, axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class Track:
     """Keyed local transforms of one prim or joint.
@@ -146,11 +170,7 @@ class Track:
             set_("euler", _frozen(self.euler, (3,), n, label, "euler"))
 
     def _check_rotation_and_scale(self, zero_scale_ok: bool = False) -> None:
-        # the length without overflow or underflow: scale each row by its largest component
-        big = np.abs(self.rotation).max(axis=1)
-        scaled = self.rotation / np.where(big > 0, big, 1.0)[:, None]
-        with np.errstate(over="ignore"):  # a length beyond the doubles is reported as inf, then normalised
-            norm = big * np.linalg.norm(scaled, axis=1)
+        scaled, norm = quaternion_lengths(self.rotation)
         if np.any(norm < 1e-12):
             i = _first(norm < 1e-12)
             raise _channel_error(f"expected a non-zero quaternion, got length {norm[i]:.3g}", self.label, "rotation", i)
@@ -198,6 +218,32 @@ class Track:
         for k, v in (("times", times), ("translation", translation), ("rotation", rotation), ("scale", scale),
                      ("euler", euler), ("euler_order", like.euler_order if euler is not None else None)):
             object.__setattr__(new, k, v)
+        return new
+
+    @classmethod
+    def from_checked(cls, name: str, times, translation, rotation, scale, *, joint: str | None = None,
+                     parent: str | None = None) -> "Track":
+        """A quaternion track from key arrays a reader has already validated in bulk.
+
+        The fast path of a reader that checks all its tracks' keys at once
+        (the JSON reader: every track's times, rows and quaternion lengths
+        in one vectorised pass, then this per track).  The constructor's
+        per-track checks are skipped, so the caller guarantees what they
+        would have found, with nothing to warn about:
+
+        * ``times`` (n,) read-only float64, n >= 1, finite, strictly increasing;
+        * ``translation`` (n, 3), ``rotation`` (n, 4) w first with every
+          length within :data:`UNIT_TOL` of 1 (kept as given, not
+          normalised), ``scale`` (n, 3) without a zero: read-only float64,
+          finite, already broadcast to n rows.
+
+        The result equals ``Track(name, times, translation, rotation, scale,
+        joint=joint, parent=parent)`` with ``source="quaternion"``.
+        """
+        new = object.__new__(cls)
+        new.__dict__.update(name=name, times=times, translation=translation, rotation=rotation, scale=scale,
+                            joint=joint, parent=parent, euler=None, euler_order=None, source="quaternion",
+                            origin=None)
         return new
 
     def with_keys(self, times, translation, rotation, scale, euler=None) -> "Track":

@@ -30,7 +30,9 @@ from ..matrix import trs_from_matrix
 from ..model import Animation, Track
 from ..quaternion import quat_from_axis_angle
 from .base import Format, Option
-from .bounded import read_path
+from .bounded import read_buffer
+from .json_batch import Unusual, build_tracks, resolve
+from .json_numbers import split_numbers
 from .json_text import duplicate_key, not_json, pointer as _pointer, syntax_error
 from .json_write import CONSTANT_TOL, dumps_json, write_json  # noqa: F401 (part of this module's API)
 
@@ -125,11 +127,13 @@ def _shape(track) -> bytes:
         return repr(track).encode()
 
 
-def _structure_error(doc):
+def _structure_error(doc, keys=None):
     """The first schema violation of a skeleton document, validating each distinct track shape once.
 
     jsonschema costs ~5 ms a track; documents have few track shapes, so the
     top level is validated with no tracks, then one track of each shape.
+    ``keys``: per track, a shape key the caller knows without looking (the
+    bulk route's plain tracks), or None to use :func:`_shape`.
     """
     tracks = doc.get("tracks") if isinstance(doc, dict) else None
     if not isinstance(tracks, list):
@@ -139,7 +143,7 @@ def _structure_error(doc):
         return top  # the order the whole-document validation reports in
     valid = set()
     for i, track in enumerate(tracks):
-        key = _shape(track)
+        key = keys[i] if keys is not None and keys[i] is not None else _shape(track)
         if key in valid:
             continue
         err = _schema_error(track, ("tracks", i), "#/$defs/track")
@@ -237,11 +241,17 @@ def _track(raw: dict, i: int) -> Track:
     return track
 
 
-def animation_from_dict(doc, label: str = "-") -> Animation:
-    """Build an :class:`Animation` from a parsed keybake JSON document."""
+def animation_from_dict(doc, label: str = "-", *, arrays=None) -> Animation:
+    """Build an :class:`Animation` from a parsed keybake JSON document.
+
+    ``arrays``: the numeric arrays :func:`~keybake.formats.json_numbers.split_numbers`
+    took out of the document (placeholders in ``doc``); their tracks are
+    then checked and built in bulk (:mod:`keybake.formats.json_batch`).
+    Without it every track is converted and checked on its own.
+    """
     with warnings.catch_warnings(record=True) as caught:
         try:
-            anim = _animation_from_dict(doc, label)
+            anim = _animation_from_dict(doc, label, arrays)
         except KeybakeWarning as e:  # --strict
             raise e.with_context(file=label)
     for w in caught:  # re-issue, naming the file
@@ -269,9 +279,9 @@ def _too_deep(doc, limit: int = MAX_DEPTH):
     return None
 
 
-def _animation_from_dict(doc, label: str) -> Animation:
+def _animation_from_dict(doc, label: str, arrays=None) -> Animation:
     try:
-        return _animation_from_dict_checked(doc, label)
+        return _animation_from_dict_checked(doc, label, arrays)
     except RecursionError:
         # absurdly nested input; the schema validator recursed too deep.  Only
         # now pay for a walk of the document to say where.
@@ -279,17 +289,21 @@ def _animation_from_dict(doc, label: str) -> Animation:
                            pointer=_too_deep(doc) or "/") from None
 
 
-def _animation_from_dict_checked(doc, label: str) -> Animation:
+def _animation_from_dict_checked(doc, label: str, arrays=None) -> Animation:
     try:
         if not isinstance(doc, dict):
             raise KeybakeError(f"expected a JSON object at the top level, got {type(doc).__name__}", pointer="/")
         if "format" not in doc and isinstance(doc.get("asset"), dict):  # a .gltf (JSON) on stdin
             raise KeybakeError("expected keybake JSON, got glTF JSON (an \"asset\" object, no \"format\")",
                                param="input_format")
-        err = _structure_error(_skeleton(doc))
+        if arrays is None:
+            raws, err = doc.get("tracks"), _structure_error(_skeleton(doc))
+        else:
+            raws, cut, keys, plain = resolve(doc, arrays)
+            err = _structure_error(cut, keys)
         if err:
             raise err
-        tracks = [_track(raw, i) for i, raw in enumerate(doc["tracks"])]
+        tracks = [_track(raw, i) for i, raw in enumerate(raws)] if arrays is None else build_tracks(raws, plain, _track)
         seen = {}
         for i, t in enumerate(tracks):
             if t.label in seen:
@@ -323,8 +337,30 @@ def _gc_paused():
             gc.enable()
 
 
-def loads_json(data: bytes, label: str = "-") -> Animation:
-    """Parse keybake JSON bytes; ``label`` names the source in errors."""
+def loads_json(data: bytes, label: str = "-", *, per_track: bool = False) -> Animation:
+    """Parse keybake JSON bytes; ``label`` names the source in errors.
+
+    The numeric arrays are parsed from the bytes by numpy and the tracks
+    checked in bulk (peak memory about the file's size plus its numbers as
+    float64); a document this route does not handle plainly (a backslash, a
+    syntax error, a duplicate key, ...) is read by the per-track route,
+    which ``per_track=True`` forces.  Both give the same tracks, errors and
+    warnings.
+    """
+    if not per_track:
+        with _gc_paused():
+            text, arrays = split_numbers(data)
+            if text is not None:
+                try:
+                    doc = orjson.loads(text)
+                except orjson.JSONDecodeError:
+                    doc = None  # the per-track route words the error (positions in the real text)
+                if doc is not None and duplicate_key(text, doc) is None:
+                    try:
+                        return animation_from_dict(doc, label, arrays=arrays)
+                    except Unusual:
+                        pass
+            del text, arrays
     with _gc_paused():
         try:
             doc = orjson.loads(data)
@@ -337,7 +373,7 @@ def loads_json(data: bytes, label: str = "-") -> Animation:
 
 
 def read_json(path: str, *, label: str | None = None) -> Animation:
-    return loads_json(read_path(path, label or path), label or path)
+    return loads_json(read_buffer(path, label or path), label or path)
 
 
 #: The declaration (registered by keybake.formats).
