@@ -184,7 +184,7 @@ class UsdXformOrigin:
         The file as the user named it, for messages.
     plays_as : str, optional
         The name of the keybake method that plays this prim between its keys
-        exactly as OpenUSD does (:func:`.stack.plays_as_slerp`), or None.
+        exactly as OpenUSD does (:func:`.plays_as.plays_as_slerp`), or None.
     """
 
     __slots__ = ("path", "prim", "file", "plays_as", "_stage", "_samples")

@@ -56,7 +56,8 @@ from ...model import EULER_ORDERS, Animation, Track  # noqa: E402
 from ...quaternion import quat_angle, quat_make_continuous, quat_multiply  # noqa: E402
 from .checks import animated_times, euler_signs, local_matrices, vet_ops  # noqa: E402
 from .origin import UsdJointOrigin, UsdXformOrigin, clear_stage_cache, local_trs  # noqa: E402
-from .stack import local_rows, op_values, plays_as_slerp  # noqa: E402
+from .plays_as import plays_as_slerp  # noqa: E402
+from .stack import local_rows, op_values  # noqa: E402
 
 __all__ = ["read_usd", "AXIS_SLOT"]
 

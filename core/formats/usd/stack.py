@@ -47,7 +47,7 @@ from pxr import Usd, UsdGeom, Vt
 
 from .checks import OP_VALUE_TYPES
 
-__all__ = ["op_values", "local_rows", "composable", "plays_as_slerp", "OpValues"]
+__all__ = ["op_values", "local_rows", "composable", "op_kinds", "OpValues"]
 
 _VT = {"double3": Vt.Vec3dArray, "float3": Vt.Vec3fArray, "half3": Vt.Vec3hArray,
        "quatd": Vt.QuatdArray, "quatf": Vt.QuatfArray, "quath": Vt.QuathArray,
@@ -214,7 +214,7 @@ def _op_type(op) -> str:
     return str(UsdGeom.XformOp.GetOpTypeToken(op.GetOpType()))
 
 
-def _kinds(ops) -> list:
+def op_kinds(ops) -> list:
     """(type, inverse, value type name, attribute name) of each op, asked of OpenUSD once."""
     return [(_op_type(op), op.IsInverseOp(), str(op.GetAttr().GetTypeName()), op.GetAttr().GetName()) for op in ops]
 
@@ -226,57 +226,7 @@ def _composable(kinds) -> bool:
 
 def composable(ops) -> bool:
     """Whether :func:`local_rows` composes this op stack (else OpenUSD is asked per key)."""
-    return _composable(_kinds(ops))
-
-
-#: The stacks OpenUSD plays exactly as keybake's slerp method does: translate and scale lerped, orient slerped.
-_SLERP_STACK = (("translate", "double3"), ("orient", "quatd"), ("scale", "double3"))
-
-
-def plays_as_slerp(ops, samples: dict) -> bool:
-    """Whether OpenUSD plays this prim between its keys exactly as keybake's ``slerp`` plays its track.
-
-    True for a plain stack — a subsequence of ``translate`` (double3),
-    ``orient`` (quatd), ``scale`` (double3), none inverted — on a stage with
-    linear interpolation, whose ops' values :func:`op_values` read from one
-    layer's samples or a default (``samples``, as the reader filled it: no
-    splines, clips or value blocks), with every scale component positive.
-    Then OpenUSD's local transform between keys is ``T(lerp) · R(slerp,
-    GfSlerp takes the short way) · S(lerp)``; the track's keys are that
-    transform at the union of the ops' sample times, where lerp and slerp of
-    the finer keys retrace the same lines and great arcs.  So the fidelity
-    check, which would measure rounding, need not evaluate (its proof is a
-    property test against OpenUSD's evaluation).
-    """
-    kinds = _kinds(ops)
-    if not kinds or any(inverse for _, inverse, _, _ in kinds):
-        return False
-    allowed = iter(_SLERP_STACK)  # in this order, each at most once
-    if not all(any((kind, type_name) == a for a in allowed) for kind, _, type_name, _ in kinds):
-        return False
-    if ops[0].GetAttr().GetStage().GetInterpolationType() != Usd.InterpolationTypeLinear:
-        return False
-    for op, (kind, _, _, _) in zip(ops, kinds):
-        found = samples.get(op.GetOpName())
-        if not found or found[1] is None:  # read per time (splines, clips, blocks), or no value at all
-            return False
-        if kind == "scale" and not np.all(found[1] > 0):
-            return False
-        if kind == "orient" and not _clear_short_way(found[1]):
-            return False
-    return True
-
-
-def _clear_short_way(q) -> bool:
-    """Whether every step between consecutive quaternions (k, 4) is clearly shorter one way.
-
-    Near a half turn (``|q_i·q_i+1|`` about 0) GfSlerp's sign test and the
-    sign continuity of keybake's keys (decomposed from OpenUSD's matrices)
-    can fall on different sides by rounding, and the two slerps then turn
-    opposite ways: such a prim is evaluated, not assumed.
-    """
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    return bool(np.all(np.abs(np.einsum("ij,ij->i", q[:-1], q[1:])) > 1e-6))
+    return _composable(op_kinds(ops))
 
 
 # --- GfMatrix4d / GfRotation arithmetic, vectorised over keys -----------------------------------
@@ -412,7 +362,7 @@ def local_rows(ops, values: dict, n: int) -> np.ndarray | None:
 
     None when the stack holds an op :func:`composable` refuses.
     """
-    kinds = _kinds(ops)
+    kinds = op_kinds(ops)
     if not _composable(kinds) or _split_pairs(ops, kinds):
         return None
     identity = np.eye(4)
