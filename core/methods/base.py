@@ -362,10 +362,6 @@ def unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-#: Bytes of the largest output :func:`output_buffers` has allocated in this process.
-_LARGEST_OUTPUT = 0
-
-
 def output_buffers(*shapes) -> list:
     """``np.empty`` arrays of ``shapes`` for a bake's output, backed by ordinary (4 KiB) pages.
 
@@ -373,20 +369,12 @@ def output_buffers(*shapes) -> list:
     4 MiB or more; the first touch of fresh huge pages can trigger direct
     compaction, which in a fresh process (a CLI run) cost 0.55 s of CPU for
     240 MB of output against 0.08 s with ordinary pages (bench/kernels.py).
-    A process that has already baked an output at least this large (a script
-    resampling in a loop) has had such memory before, and there numpy's huge
-    pages fault 12x less often (warm slerp 0.27 -> 0.23 s for 240 MB,
-    bench/kernels.py), so it keeps numpy's default.  Only the allocation
-    changes; the values written are the same.
+    Warm processes that already hold free huge pages lose ~0.03 s.  Only the
+    allocation changes; the values written are the same.
     """
-    global _LARGEST_OUTPUT
-    size = sum(int(np.prod(s)) for s in shapes) * 8
-    warm, _LARGEST_OUTPUT = size <= _LARGEST_OUTPUT, max(_LARGEST_OUTPUT, size)
     try:
         from numpy._core.multiarray import _set_madvise_hugepage
     except ImportError:  # numpy < 2 or a build without it: plain allocation
-        return [np.empty(s) for s in shapes]
-    if warm:
         return [np.empty(s) for s in shapes]
     previous = _set_madvise_hugepage(False)
     try:
