@@ -280,8 +280,17 @@ def _warn_dropped_times(times, start: float, end: float) -> None:
     given = np.asarray(times, dtype=np.float64).reshape(-1)
     dropped = given[(given < start) | (given > end)]
     if dropped.size:
-        shown = ", ".join(f"{t:g}" for t in dropped[:10]) + (f" and {dropped.size - 10} more" if dropped.size > 10 else "")
-        warn(f"{dropped.size} sample time(s) outside [{start:g}, {end:g}] dropped: {shown}", param="times")
+        fmt = _time_format(dropped[:10], start, end)
+        shown = ", ".join(fmt(t) for t in dropped[:10]) + (f" and {dropped.size - 10} more" if dropped.size > 10 else "")
+        warn(f"{dropped.size} sample time(s) outside [{fmt(start)}, {fmt(end)}] dropped: {shown}", param="times")
+
+
+def _time_format(times, start: float, end: float):
+    """``{:g}``, or the shortest exact form where ``{:g}`` would print a dropped time as the bound it missed."""
+    short = lambda t: f"{t:g}"  # noqa: E731
+    if any(short(float(t)) in (short(start), short(end)) for t in times):
+        return lambda t: repr(float(t))
+    return short
 
 
 def resample(animation: Animation, fps=None, step=None, times=None, start=None, end=None,

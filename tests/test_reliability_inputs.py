@@ -339,3 +339,17 @@ def test_a_bad_track_among_many_alike_is_found_where_it_is(bad, pointer, what):
     with pytest.raises(KeybakeError) as e:
         keybake.formats.json_format.loads_json(doc_bytes(doc), "many.json")
     assert e.value.pointer == pointer and what in e.value.what, (e.value.pointer, e.value.what)
+
+
+def test_a_dropped_time_is_never_printed_as_the_bound_it_missed():
+    """A key end of 9.99999976 (float32 seconds read back) and --times 10: `{:g}` printed "outside [0, 10] dropped: 10"."""
+    import warnings
+
+    from keybake.errors import KeybakeWarning
+
+    track = keybake.model.Track(name="/A", times=[0.0, 9.99999976], translation=[[0, 0, 0], [1, 0, 0]])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        keybake.resample(keybake.model.Animation(tracks=[track]), times=[0.0, 5.0, 10.0])
+    (message,) = [str(w.message) for w in caught if issubclass(w.category, KeybakeWarning) and "dropped" in str(w.message)]
+    assert "outside [0.0, 9.99999976] dropped: 10.0" in message
