@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import KeybakeError
+from .errors import KeybakeError, warn
 from .matrix import matrix_from_trs
 from .model import Animation
 from .quaternion import quat_angle
@@ -250,6 +250,7 @@ def diff_animations(a: Animation, b: Animation, *, method: str = DIFF_DEFAULTS["
         A tolerance that is negative, NaN or infinite (``param`` names it).
     """
     tols = check_tolerances(rot_tol=rot_tol, pos_tol=pos_tol, scale_tol=scale_tol, dist_tol=dist_tol, shell=shell)
+    _warn_mixed_spaces(a, b)
     shell_pts = None if shell is None else shell_points(shell)
     if mesh_points is not None:
         mesh_points = np.asarray(mesh_points, dtype=np.float64)
@@ -271,6 +272,18 @@ def diff_animations(a: Animation, b: Animation, *, method: str = DIFF_DEFAULTS["
     for label, tb in by_label.items():
         out.append(TrackDiff(label, 0, missing="only in B", name=tb.name, joint=tb.joint, keys_b=tb.key_count))
     return out
+
+
+def _warn_mixed_spaces(a: Animation, b: Animation) -> None:
+    """A local-space side against a world-space one: tracks under a parent are not the same quantity."""
+    if a.space == b.space:
+        return
+    local = a if a.space == "local" else b
+    nested = [t.label for t in local.tracks if t.parent]
+    if nested:
+        side = "A" if local is a else "B"
+        warn(f"A is {a.space}-space and B is {b.space}-space: {len(nested)} track(s) of {side} have a parent "
+             f"(first {nested[0]}) and are compared local against world (bake both with the same space)")
 
 
 def _with_failures(d: TrackDiff, tols: dict) -> TrackDiff:

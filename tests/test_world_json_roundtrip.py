@@ -59,3 +59,23 @@ def test_a_local_bake_writes_no_space_field(tmp_path):
     assert result.code == 0, result.stderr
     with open(tmp_path / "l.json", encoding="utf-8") as f:
         assert "space" not in json.load(f)
+
+
+def test_diff_of_a_local_and_a_world_bake_warns_that_nested_tracks_are_not_comparable():
+    import warnings
+
+    from keybake.compare import diff_animations
+    from keybake.errors import KeybakeWarning
+    from keybake.model import Animation, Track
+
+    parent = Track(name="/P", times=[0.0, 1.0], translation=[[0, 0, 0], [1, 0, 0]])
+    child = Track(name="/P/C", times=[0.0, 1.0], translation=[[0, 1, 0], [0, 1, 0]], parent="/P")
+    local = Animation(tracks=[parent, child])
+    world = Animation(tracks=[parent, Track(name="/P/C", times=[0.0, 1.0], translation=[[0, 1, 0], [1, 1, 0]])],
+                      space="world")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        diff_animations(local, world)
+        diff_animations(world, world)
+    messages = [str(w.message) for w in caught if issubclass(w.category, KeybakeWarning)]
+    assert len(messages) == 1 and "A is local-space and B is world-space" in messages[0] and "/P/C" in messages[0]
