@@ -33,11 +33,12 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
-from .errors import KeybakeError, KeybakeWarning
+from .errors import KeybakeError, KeybakeWarning, expect_choice
 from .formats import FORMATS, bytes_per_sample, check_output, format_for, load, resolve_options, save
 from .formats.atomic import check_destination, oserror, temp_prefix
 from .fidelity import FIDELITY_KEY
 from .report import playback_deviation
+from .model import SPACES
 from .resample import RESAMPLE_DEFAULTS, resample
 
 __all__ = ["batch", "expand_inputs", "JobResult", "BatchResult", "BatchError", "JOB_OPTIONS"]
@@ -187,8 +188,7 @@ def _bake(opts: dict):
         from .world import world  # world imports the USD machinery it composes with
 
         return world
-    if space != "local":
-        raise KeybakeError(f"expected one of local, world, got {space!r}", param="space")
+    expect_choice(space, SPACES, "space")
     return resample
 
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import re
 import warnings
 
-__all__ = ["KeybakeError", "KeybakeWarning", "warn", "LOCATION_FIELDS"]
+__all__ = ["KeybakeError", "KeybakeWarning", "warn", "expect_choice", "LOCATION_FIELDS"]
 
 #: The structured parts of a location, in the order they are rendered.
 LOCATION_FIELDS = ("where", "pointer", "track", "channel", "key", "time", "param")
@@ -153,3 +153,10 @@ def warn(what: str, **location) -> None:
     reader adds the ``pointer`` of the track the warning came from).
     """
     warnings.warn(KeybakeWarning(what, **location), stacklevel=2)
+
+
+def expect_choice(value, choices, param: str, *, context: str = "") -> None:
+    """Refuse ``value`` unless it is one of ``choices``: "expected one of a, b[ context], got 'x'" naming ``param``."""
+    if value not in choices:
+        raise KeybakeError(f"expected one of {', '.join(map(str, choices))}{context}, got {value!r}", param=param)
+

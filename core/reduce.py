@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compare import check_tolerances
-from .errors import KeybakeError
+from .errors import KeybakeError, expect_choice
 from .hierarchy import forest, soa_compose, soa_from_affine, soa_from_trs, soa_shell_error
 from .methods import get_method
 from .model import Animation
@@ -337,8 +337,7 @@ def reduce_with_report(animation: Animation, tolerance=None, shell=None, method=
     shell = default_shell(animation) if shell is None else shell
     tol = check_tolerances(tolerance=tolerance, shell=shell)
     tolerance, shell = tol["tolerance"], tol["shell"]
-    if space not in SPACES:
-        raise KeybakeError(f"expected one of {', '.join(SPACES)}, got {space!r}", param="space")
+    expect_choice(space, SPACES, "space")
     meth = get_method(method)
     method_name = meth.name
     reference = method_name if reference is None else get_method(reference).name

@@ -6,7 +6,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from .errors import KeybakeError
+from .errors import KeybakeError, expect_choice
 
 __all__ = ["sample_times", "grid_times", "extrapolate_times", "EXTRAPOLATIONS", "MAX_SAMPLES", "MAX_MEMORY",
            "BYTES_PER_SAMPLE"]
@@ -237,8 +237,7 @@ def extrapolate_times(t, first: float, last: float, mode: str = "hold") -> np.nd
         hold clamps; loop repeats the key range; pingpong plays it forwards
         then backwards.  Times inside the range are never changed.
     """
-    if mode not in EXTRAPOLATIONS:
-        raise KeybakeError(f"expected one of {', '.join(EXTRAPOLATIONS)}, got {mode!r}", param="extrapolate")
+    expect_choice(mode, EXTRAPOLATIONS, "extrapolate")
     t = np.asarray(t, dtype=np.float64)
     period = last - first
     if mode == "hold" or period <= 0:

@@ -59,8 +59,9 @@ def test_writer_refuses_options_it_does_not_declare(tmp_path):
     anim = Animation(tracks=[Track("/A", [0.0, 1.0])])
     with pytest.raises(TypeError, match="gltf_embed"):
         FORMAT.write(anim, str(tmp_path / "a.usda"), final_path=str(tmp_path / "a.usda"), gltf_embed=True)
-    with pytest.raises(KeybakeError, match="usd-ops"):
+    with pytest.raises(KeybakeError, match="expected one of trs, matrix, euler, got 'quat'") as e:
         FORMAT.write(anim, str(tmp_path / "a.usda"), final_path=str(tmp_path / "a.usda"), usd_ops="quat")
+    assert e.value.param == "usd_ops"  # a library parameter; the CLI prints it as --usd-ops
 
 
 @pytest.mark.parametrize("kind,precision,dtype,width", [

@@ -230,8 +230,9 @@ def test_bad_requests_are_errors(tmp_path):
     anim = read_usd(fx("trs.usda"))
     with pytest.raises(KeybakeError, match="read-only"):
         write(anim, tmp_path / "x.usdz")
-    with pytest.raises(KeybakeError, match="usd-layout"):
+    with pytest.raises(KeybakeError, match="expected one of overlay, flatten, delta, got 'bogus'") as e:
         write(anim, tmp_path / "x.usda", usd_layout="bogus")
+    assert e.value.param == "usd_layout"
     with pytest.raises(KeybakeError, match="prim path"):
         write(Animation(tracks=[Track("not a path", [0])]), tmp_path / "y.usda")
     bad = Animation(tracks=[Track("/A", [0, 1], joint="j1"), Track("/A", [0, 2], joint="j2")])

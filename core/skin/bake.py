@@ -18,7 +18,7 @@ import os
 import numpy as np
 from pxr import Usd
 
-from ..errors import KeybakeError, warn
+from ..errors import KeybakeError, expect_choice, warn
 from ..formats.usd.diagnostics import captured_diagnostics, open_stage
 from ..formats.usd.read import read_usd
 from ..matrix import matrix_from_trs
@@ -153,10 +153,8 @@ def bake_skinning(path, *, method: str = "slerp", skinning: str = "source", bloc
         Points are computed when read or written (block by block); rigid
         prims' transforms are computed here.
     """
-    if skinning not in SKINNING_CHOICES:
-        raise KeybakeError(f"expected one of {', '.join(SKINNING_CHOICES)}, got {skinning!r}", param="skinning")
-    if space not in SPACES:
-        raise KeybakeError(f"expected one of {', '.join(SPACES)}, got {space!r}", param="space")
+    expect_choice(skinning, SKINNING_CHOICES, "skinning")
+    expect_choice(space, SPACES, "space")
     path = str(path)
     file = label or path
     stage = open_stage(path, file)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import KeybakeError, warn
+from ..errors import KeybakeError, expect_choice, warn
 from ..formats.gltf.container import load_document, node_names
 from ..formats.gltf.read import read_gltf
 from ..matrix import matrix_from_trs
@@ -265,10 +265,8 @@ def bake_gltf_skinning(path, *, method: str = "slerp", skinning: str = "source",
     SkinBake
         ``space`` "world" or "skel"; every prim carries its faces.
     """
-    if skinning not in SKINNING_CHOICES:
-        raise KeybakeError(f"expected one of {', '.join(SKINNING_CHOICES)}, got {skinning!r}", param="skinning")
-    if space not in GLTF_SPACES:
-        raise KeybakeError(f"expected one of {', '.join(GLTF_SPACES)} for a glTF input, got {space!r}", param="space")
+    expect_choice(skinning, SKINNING_CHOICES, "skinning")
+    expect_choice(space, GLTF_SPACES, "space", context=" for a glTF input")
     path = str(path)
     file = label or path
     doc = load_document(path, file)

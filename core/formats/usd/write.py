@@ -33,7 +33,7 @@ import tempfile
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
-from ...errors import KeybakeError
+from ...errors import KeybakeError, expect_choice
 from ...model import Animation, Track
 from . import PRECISIONS, USD_EXTENSIONS, USD_LAYOUTS, USD_OPS, USD_WRITE_EXTENSIONS
 from .anchor import asset_text, same_file, sublayer_path
@@ -237,10 +237,9 @@ def _layer_text(animation: Animation, src, layout: str, ops: str, precision: str
 
 
 def _check_options(usd_layout, usd_ops, precision, constant_tol) -> None:
-    for value, allowed, flag in ((usd_layout, USD_LAYOUTS, "usd-layout"), (usd_ops, USD_OPS, "usd-ops"),
-                                 (precision, PRECISIONS, "precision")):
-        if value not in allowed:
-            raise KeybakeError(f"--{flag}: expected one of {', '.join(allowed)}, got {value!r}")
+    for value, allowed, param in ((usd_layout, USD_LAYOUTS, "usd_layout"), (usd_ops, USD_OPS, "usd_ops"),
+                                  (precision, PRECISIONS, "precision")):
+        expect_choice(value, allowed, param)
     if not (isinstance(constant_tol, (int, float)) and np.isfinite(constant_tol) and constant_tol >= 0):
         raise KeybakeError(f"expected a finite number >= 0, got {constant_tol!r}", param="constant_tol")
 
