@@ -11,7 +11,7 @@ import numpy as np
 
 from ..euler import quat_from_euler
 from ..quaternion import SLERP_EPS, quat_slerp
-from .base import Keys, Method, Query, Scratch, key_crossings, lerp_keys, unit
+from .base import Keys, Method, Query, Scratch, key_crossings, keys_at_ends, lerp_keys, unit
 
 __all__ = ["Slerp", "Nlerp", "Euler", "Step", "IntervalMethod", "interval_table", "evaluate_intervals", "slerp_plain"]
 
@@ -31,7 +31,7 @@ def interval_table(keys: Keys) -> dict:
     theta = 2.0 * np.arctan2(np.linalg.norm(q1 - q0, axis=1), np.linalg.norm(q1 + q0, axis=1))
     small = theta < SLERP_EPS
     inv_sin = np.where(small, 1.0, 1.0 / np.where(small, 1.0, np.sin(theta)))
-    tab = dict(next=nxt, q0=q0, t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
+    tab = dict(keys=keys, next=nxt, q0=q0, t0=t0, dt=t1 - t0, s0=keys.scale, ds=keys.scale[nxt] - keys.scale,
                a=q0 * inv_sin[:, None], b=q1 * inv_sin[:, None], theta=theta, inv_sin=inv_sin,
                small=small, any_small=bool(small.any()), screw=False)
     tab["bounded"] = _bounded(tab, ("t0", "dt", "s0", "ds"))
@@ -101,22 +101,8 @@ def evaluate_intervals(tab: dict, q: Query, out_t, out_r, out_s) -> bool:
     if sm is not None:  # tiny arcs: normalised lerp (a, b hold the keys themselves there)
         us, ism = uc[sm], i0[sm]
         out_r[sm] = unit((1.0 - us) * tab["a"][ism] + us * tab["b"][ism])
-    _end_keys_exact(tab, q, out_t, out_r, out_s)
+    keys_at_ends(tab["keys"], q, out_t, out_r, out_s)  # t0 + 1·(t1 − t0) is not always t1
     return True
-
-
-def _end_keys_exact(tab: dict, q: Query, out_t, out_r, out_s) -> None:
-    """Samples at u = 1 (a track's last key, and held past it) are that key, bit for bit.
-
-    ``t0 + 1·(t1 − t0)`` is not always ``t1`` in floating point (0.7 → 1.23456789e-4
-    bakes 1.2345678900005375e-4; a scale 1 → 1e-39 bakes 0).  Keys at u = 0 are
-    exact already: a sample at a key time brackets with that key as i0.
-    """
-    ends = np.flatnonzero(q.u >= 1.0)
-    if ends.size:
-        i1 = q.i1[ends]
-        # + 0.0: a key negated for sign continuity would print its zeros as -0.0
-        out_t[ends], out_r[ends], out_s[ends] = tab["t0"][i1], tab["q0"][i1] + 0.0, tab["s0"][i1]
 
 
 def _linear_ts(keys: Keys, q: Query, out_t, out_s) -> None:
