@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 from fractions import Fraction
 
@@ -372,3 +373,16 @@ def assert_track_matches(got_t, got_r, got_s, exp_t, exp_r, exp_s, *, label="", 
 def load_json(path):
     with open(path) as f:
         return json.load(f)
+
+
+def import_bench(name: str):
+    """The module ``bench/<name>.py`` (the bench folder is not a package; it is on sys.path only while importing)."""
+    import importlib
+
+    bench = os.path.join(REPO, "bench")
+    sys.path.insert(0, bench)
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(bench)
+

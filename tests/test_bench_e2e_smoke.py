@@ -2,18 +2,11 @@
 json + scipy Slerp script's. No timing assertions."""
 from __future__ import annotations
 
-import os
-import sys
-
-BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+from helpers import import_bench
 
 
 def test_e2e_tiny_json_runs_and_agrees(capsys):
-    sys.path.insert(0, BENCH)
-    try:
-        import e2e
-    finally:
-        sys.path.remove(BENCH)
+    e2e = import_bench("e2e")
     table = e2e.main(["--size", "tiny", "--only", "json"])
     assert "| json → json CLI" in capsys.readouterr().out
     (row,) = table.rows

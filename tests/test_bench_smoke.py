@@ -1,18 +1,11 @@
 """bench/run.py --size tiny runs, and keybake agrees with every baseline. No timing assertions."""
 from __future__ import annotations
 
-import os
-import sys
-
-BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+from helpers import import_bench
 
 
 def test_bench_tiny_runs_and_agrees(capsys):
-    sys.path.insert(0, BENCH)
-    try:
-        import run
-    finally:
-        sys.path.remove(BENCH)
+    run = import_bench("run")
     table, results = run.main(["--size", "tiny", "--only", "interp,json,usd"])
     out = capsys.readouterr().out
     assert "| slerp vs scipy Slerp loop |" in out

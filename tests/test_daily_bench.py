@@ -1,18 +1,11 @@
 """bench/batch.py runs on a tiny batch and --jobs 2 writes what --jobs 1 writes. No timing assertions."""
 from __future__ import annotations
 
-import os
-import sys
-
-BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+from helpers import import_bench
 
 
 def test_bench_batch_tiny_runs_and_outputs_agree(capsys):
-    sys.path.insert(0, BENCH)
-    try:
-        import batch as bench_batch
-    finally:
-        sys.path.remove(BENCH)
+    bench_batch = import_bench("batch")
     result = bench_batch.main(["--files", "3", "--tracks", "2", "--keys", "10", "--repeat", "1"])
     assert result["identical_outputs"] is True
     assert result["jobs1_s"] > 0 and result["jobs2_s"] > 0 and result["cpu1_s"] > 0

@@ -1,18 +1,11 @@
 """bench/skin.py --size tiny runs and every implementation agrees with keybake. No timing assertions."""
 from __future__ import annotations
 
-import os
-import sys
-
-BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench")
+from helpers import import_bench
 
 
 def test_skin_bench_tiny_runs_and_agrees(capsys):
-    sys.path.insert(0, BENCH)
-    try:
-        import skin as bench_skin
-    finally:
-        sys.path.remove(BENCH)
+    bench_skin = import_bench("skin")
     rows = bench_skin.main(["--size", "tiny"])
     assert "| lbs vs numpy |" in capsys.readouterr().out
     cases = {r["case"]: r for r in rows}

@@ -172,15 +172,20 @@ def test_animated_children_of_instances_are_warned():
     assert w.location() == "/Instance" and "/Instance/Spinner" in w.what
 
 
-def test_usdc_truncated_while_read_is_an_error_not_sigbus(tmp_path):
-    """OpenUSD memory-maps .usdc; USDC_USE_PREAD turns a truncation into an error."""
+def _big_usdc(tmp_path):
+    """A .usdc of 20,000 translate samples: large enough that its values are read after the stage opens."""
     src = tmp_path / "big.usdc"
     stage = Usd.Stage.CreateNew(str(src))
     op = UsdGeom.Xform.Define(stage, "/A").AddTranslateOp()
     for i in range(20000):
         op.Set((float(i), 0.0, 0.0), float(i))
     stage.Save()
-    del stage
+    return src
+
+
+def test_usdc_truncated_while_read_is_an_error_not_sigbus(tmp_path):
+    """OpenUSD memory-maps .usdc; USDC_USE_PREAD turns a truncation into an error."""
+    src = _big_usdc(tmp_path)
     script = f"""
 import os, keybake.formats.usd.read as u
 from pxr import Usd
@@ -217,13 +222,7 @@ def test_usdc_truncated_during_the_read_is_a_keybake_error(tmp_path, monkeypatch
     """The stage is opened, then the file shrinks before its values are read (pread: an error, no SIGBUS)."""
     import keybake.formats.usd.read as reader
 
-    src = tmp_path / "big.usdc"
-    stage = Usd.Stage.CreateNew(str(src))
-    op = UsdGeom.Xform.Define(stage, "/A").AddTranslateOp()
-    for i in range(20000):
-        op.Set((float(i), 0.0, 0.0), float(i))
-    stage.Save()
-    del stage
+    src = _big_usdc(tmp_path)
     opened = reader.open_stage
 
     def open_then_truncate(path, file):
