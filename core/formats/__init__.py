@@ -99,8 +99,8 @@ def format_for(path: str | None, format: str | None = None, *, role: str = "inpu
             return fmt
     known = sorted(e for f in FORMATS.values() for e in f.extensions)
     raise KeybakeError(
-        f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or --{role}-format)",
-        file=str(path),
+        f"unsupported extension {ext or '(none)'!r}; expected one of {', '.join(known)} (or {{{role}_format}})",
+        file=str(path), mentions=(f"{role}_format",),
     )
 
 
