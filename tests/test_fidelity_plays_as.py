@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 from pxr import Gf, Usd, UsdGeom
 
 import keybake
 from keybake.fidelity import measure_fidelity
 from keybake.formats.usd.origin import UsdXformOrigin
-from keybake.quaternion import quat_angle
 
 OPS = ("translate", "orient", "scale")
 
@@ -73,11 +73,15 @@ def test_openusd_plays_a_translate_orient_scale_stack_exactly_as_slerp(tmp_path_
     assert track.origin.plays_as == "slerp"
     probes = np.linspace(track.times[0], track.times[-1], 97)
     t, r, s, _ = keybake.evaluate([track], probes, method="slerp")
-    ut, ur, us = track.origin.evaluate(probes)  # OpenUSD's own composition, the long way
-    scale = 1.0 + np.abs(ut).max()
-    assert np.degrees(quat_angle(r[0], ur)).max() < 1e-9
-    assert np.abs(t[0] - ut).max() < 1e-12 * scale
-    assert np.abs(s[0] - us).max() < 1e-12 * (1.0 + np.abs(us).max())
+    # the oracle: OpenUSD's own local matrices (row vectors: M = S · R · T), against T·R·S built here with scipy
+    stage = Usd.Stage.Open(path)
+    xf = UsdGeom.Xformable(stage.GetPrimAtPath("/A"))
+    usd = np.array([np.array(xf.GetLocalTransformation(Usd.TimeCode(float(x)))) for x in probes])
+    ours = np.zeros_like(usd)
+    ours[:, :3, :3] = s[0][:, :, None] * Rotation.from_quat(r[0][:, [1, 2, 3, 0]]).as_matrix().transpose(0, 2, 1)
+    ours[:, 3, :3], ours[:, 3, 3] = t[0], 1.0
+    size = 1.0 + np.abs(usd).max()
+    assert np.abs(ours - usd).max() < 1e-9 * size
 
 
 KEYED = [("translate", [(0.0, (0, 0, 0)), (10.0, (1, 2, 3))]), ("orient", [(0.0, (1, 0, 0, 0)), (10.0, (0.6, 0, 0, 0.8))])]
